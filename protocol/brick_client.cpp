@@ -1,0 +1,144 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+#include "protocol/brick_client.hpp"
+
+#include <fmt/ranges.h>
+
+#include "protocol/logging.hpp"
+
+namespace nxtloop::protocol {
+
+BrickClient::BrickClient(Link& link, ClientOptions options)
+    : link_(link), options_(options), log_(logging::get("protocol.client")) {}
+
+Result<void> BrickClient::transmit(std::span<const std::uint8_t> telegram, std::uint8_t opcode) {
+  log_->debug("{} > {:02x}", link_.name(), fmt::join(telegram, " "));
+  auto sent = link_.send(telegram, options_.timeout);
+  if (!sent) {
+    Error e = sent.error();
+    e.opcode = opcode;
+    return e;
+  }
+  return {};
+}
+
+Result<std::span<const std::uint8_t>> BrickClient::next_reply(std::uint8_t opcode,
+                                                              std::span<std::uint8_t> buf) {
+  if (pending_count_ == 0 || pending_[pending_head_] != opcode) {
+    Error e = make_error(Errc::UnexpectedReply, pending_count_ == 0
+                                                    ? "no request is waiting for a reply"
+                                                    : "replies must be collected in request order");
+    e.opcode = opcode;
+    return e;
+  }
+  pending_head_ = (pending_head_ + 1) % kMaxPending;
+  --pending_count_;
+  for (;;) {
+    auto got = link_.receive(buf, options_.timeout);
+    if (!got) {
+      Error e = got.error();
+      e.opcode = opcode;
+      // The reply may still come; the next wait must not take it for its own.
+      if (e.code == Errc::Timeout) ++stale_;
+      return e;
+    }
+    const auto telegram = buf.first(*got);
+    ++replies_;
+    log_->debug("{} < {:02x}", link_.name(), fmt::join(telegram, " "));
+    const bool is_reply = telegram.size() >= 2 && telegram[0] == static_cast<std::uint8_t>(TelegramType::Reply);
+    if (is_reply && telegram[1] != opcode && stale_ > 0) {
+      --stale_;
+      log_->debug("{}: dropped a late reply to {}", link_.name(), opcode_name(telegram[1]));
+      continue;
+    }
+    return std::span<const std::uint8_t>{telegram};
+  }
+}
+
+Result<void> BrickClient::start_program(std::string_view file_name, ReplyRequest reply) {
+  if (!FileName::fits(file_name, true)) {
+    Error e = make_error(Errc::InvalidArgument, "file name is at most 19 characters");
+    e.opcode = static_cast<std::uint8_t>(Opcode::StartProgram);
+    return e;
+  }
+  return ack(StartProgram{FileName::from(file_name)}, reply);
+}
+
+Result<void> BrickClient::stop_program(ReplyRequest reply) { return ack(StopProgram{}, reply); }
+
+Result<void> BrickClient::play_sound_file(std::string_view file_name, bool loop, ReplyRequest reply) {
+  if (!FileName::fits(file_name, true)) {
+    Error e = make_error(Errc::InvalidArgument, "file name is at most 19 characters");
+    e.opcode = static_cast<std::uint8_t>(Opcode::PlaySoundFile);
+    return e;
+  }
+  return ack(PlaySoundFile{loop, FileName::from(file_name)}, reply);
+}
+
+Result<void> BrickClient::play_tone(std::uint16_t frequency_hz, std::uint16_t duration_ms,
+                                    ReplyRequest reply) {
+  return ack(PlayTone{frequency_hz, duration_ms}, reply);
+}
+
+Result<void> BrickClient::set_output_state(const SetOutputState& state, ReplyRequest reply) {
+  return ack(state, reply);
+}
+
+Result<void> BrickClient::set_input_mode(std::uint8_t port, SensorType type, std::uint8_t mode,
+                                         ReplyRequest reply) {
+  return ack(SetInputMode{port, type, mode}, reply);
+}
+
+Result<OutputState> BrickClient::get_output_state(std::uint8_t port) { return call(GetOutputState{port}); }
+
+Result<InputValues> BrickClient::get_input_values(std::uint8_t port) { return call(GetInputValues{port}); }
+
+Result<void> BrickClient::reset_input_scaled_value(std::uint8_t port, ReplyRequest reply) {
+  return ack(ResetInputScaledValue{port}, reply);
+}
+
+Result<void> BrickClient::message_write(std::uint8_t inbox, std::string_view text, ReplyRequest reply) {
+  if (text.size() > 58) {
+    Error e = make_error(Errc::InvalidArgument, "a message is at most 58 characters and its NUL");
+    e.opcode = static_cast<std::uint8_t>(Opcode::MessageWrite);
+    return e;
+  }
+  return ack(MessageWrite::text(inbox, text), reply);
+}
+
+Result<void> BrickClient::reset_motor_position(std::uint8_t port, bool relative, ReplyRequest reply) {
+  return ack(ResetMotorPosition{port, relative}, reply);
+}
+
+Result<BatteryLevel> BrickClient::get_battery_level() { return call(GetBatteryLevel{}); }
+
+Result<void> BrickClient::stop_sound_playback(ReplyRequest reply) { return ack(StopSoundPlayback{}, reply); }
+
+Result<SleepTimeLimit> BrickClient::keep_alive() { return call(KeepAlive{}); }
+
+Result<void> BrickClient::keep_alive_no_reply() { return send(KeepAlive{}); }
+
+Result<LsStatus> BrickClient::ls_get_status(std::uint8_t port) { return call(LsGetStatus{port}); }
+
+Result<void> BrickClient::ls_write(std::uint8_t port, std::span<const std::uint8_t> tx,
+                                   std::uint8_t rx_length, ReplyRequest reply) {
+  if (tx.size() > 16) {
+    Error e = make_error(Errc::InvalidArgument, "an I2C write is at most 16 bytes");
+    e.opcode = static_cast<std::uint8_t>(Opcode::LsWrite);
+    return e;
+  }
+  return ack(LsWrite{port, ByteBuffer<16>::from(tx), rx_length}, reply);
+}
+
+Result<LsData> BrickClient::ls_read(std::uint8_t port) { return call(LsRead{port}); }
+
+Result<ProgramName> BrickClient::get_current_program_name() { return call(GetCurrentProgramName{}); }
+
+Result<Message> BrickClient::message_read(std::uint8_t remote_inbox, std::uint8_t local_inbox, bool remove) {
+  return call(MessageRead{remote_inbox, local_inbox, remove});
+}
+
+Result<FirmwareVersion> BrickClient::get_firmware_version() { return call(GetFirmwareVersion{}); }
+
+Result<DeviceInfo> BrickClient::get_device_info() { return call(GetDeviceInfo{}); }
+
+}  // namespace nxtloop::protocol

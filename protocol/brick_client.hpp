@@ -1,0 +1,162 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+// The host's side of the direct-command protocol over one link: one method per command,
+// named after it (as nxt-python does), plus the generic forms they are built from.
+//
+//   call(cmd)        send with reply wanted, wait for the reply, decode it
+//   send(cmd)        send with type 0x80/0x81: the brick answers nothing
+//   request(cmd)     send with reply wanted, do not wait (pipelining)
+//   collect<Cmd>()   the reply to the oldest request, which must be a Cmd
+//
+// Every reply costs a Bluetooth round trip, so a control cycle requests what it needs back
+// to back and collects the replies in order. A reply to another opcode is an error, except
+// that replies owed to requests that timed out earlier are recognised and dropped.
+//
+// Each wait is bounded by the client's timeout. Nothing here allocates after construction.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <memory>
+#include <span>
+#include <string_view>
+
+#include "protocol/codec.hpp"
+#include "protocol/link.hpp"
+
+namespace spdlog {
+class logger;
+}
+
+namespace nxtloop::protocol {
+
+struct ClientOptions {
+  Milliseconds timeout{1000};  // per reply
+};
+
+class BrickClient {
+ public:
+  static constexpr std::size_t kMaxPending = 16;
+
+  explicit BrickClient(Link& link, ClientOptions options = {});
+
+  Link& link() noexcept { return link_; }
+  const ClientOptions& options() const noexcept { return options_; }
+  // Replies received so far (each is a round trip the link paid for).
+  std::uint64_t replies_received() const noexcept { return replies_; }
+  std::size_t pending() const noexcept { return pending_count_; }
+
+  template <class Cmd>
+  Result<typename Cmd::Reply> call(const Cmd& cmd) {
+    if (auto sent = request(cmd); !sent) return sent.error();
+    return collect<Cmd>();
+  }
+
+  template <class Cmd>
+  Result<void> send(const Cmd& cmd) {
+    std::array<std::uint8_t, kMaxTelegramSize> buf{};
+    auto size = encode_command(cmd, ReplyRequest::NotWanted, buf);
+    if (!size) return size.error();
+    return transmit(std::span{buf}.first(*size), static_cast<std::uint8_t>(Cmd::kOpcode));
+  }
+
+  template <class Cmd>
+  Result<void> request(const Cmd& cmd) {
+    if (pending_count_ == kMaxPending) {
+      Error e = make_error(Errc::TooManyPending, "collect the replies already requested first");
+      e.opcode = static_cast<std::uint8_t>(Cmd::kOpcode);
+      return e;
+    }
+    std::array<std::uint8_t, kMaxTelegramSize> buf{};
+    auto size = encode_command(cmd, ReplyRequest::Wanted, buf);
+    if (!size) return size.error();
+    if (auto sent = transmit(std::span{buf}.first(*size), static_cast<std::uint8_t>(Cmd::kOpcode)); !sent) {
+      return sent.error();
+    }
+    pending_[(pending_head_ + pending_count_) % kMaxPending] = static_cast<std::uint8_t>(Cmd::kOpcode);
+    ++pending_count_;
+    return {};
+  }
+
+  template <class Cmd>
+  Result<typename Cmd::Reply> collect() {
+    std::array<std::uint8_t, kMaxTelegramSize> buf{};
+    auto telegram = next_reply(static_cast<std::uint8_t>(Cmd::kOpcode), buf);
+    if (!telegram) return telegram.error();
+    return decode_reply<Cmd>(*telegram);
+  }
+
+  // ---- one method per command --------------------------------------------------------
+
+  // Starts the program `file_name` (e.g. "demo.rxe") stored on the brick.
+  Result<void> start_program(std::string_view file_name, ReplyRequest reply = ReplyRequest::Wanted);
+  // Stops the running program; BrickStatus 0xEC when none runs.
+  Result<void> stop_program(ReplyRequest reply = ReplyRequest::Wanted);
+  // Plays a sound file stored on the brick, once or looping.
+  Result<void> play_sound_file(std::string_view file_name, bool loop, ReplyRequest reply = ReplyRequest::Wanted);
+  // Plays a tone of frequency_hz for duration_ms.
+  Result<void> play_tone(std::uint16_t frequency_hz, std::uint16_t duration_ms,
+                         ReplyRequest reply = ReplyRequest::Wanted);
+  // Sets a motor's power, mode, regulation, turn ratio, run state and tacho limit.
+  Result<void> set_output_state(const SetOutputState& state, ReplyRequest reply = ReplyRequest::Wanted);
+  // Sets an input port's sensor type and mode.
+  Result<void> set_input_mode(std::uint8_t port, SensorType type, std::uint8_t mode,
+                              ReplyRequest reply = ReplyRequest::Wanted);
+  // A motor's state and its tacho, block tacho and rotation counts.
+  Result<OutputState> get_output_state(std::uint8_t port);
+  // An input port's raw, normalized, scaled and calibrated values.
+  Result<InputValues> get_input_values(std::uint8_t port);
+  // Resets an input's scaled value.
+  Result<void> reset_input_scaled_value(std::uint8_t port, ReplyRequest reply = ReplyRequest::Wanted);
+  // Writes a text message (NUL added) into inbox 0-9 of the running program.
+  Result<void> message_write(std::uint8_t inbox, std::string_view text,
+                             ReplyRequest reply = ReplyRequest::Wanted);
+  // Resets the block tacho count (relative) or the rotation count (absolute) of a motor.
+  Result<void> reset_motor_position(std::uint8_t port, bool relative,
+                                    ReplyRequest reply = ReplyRequest::Wanted);
+  // The battery voltage in millivolts.
+  Result<BatteryLevel> get_battery_level();
+  // Stops any sound playing.
+  Result<void> stop_sound_playback(ReplyRequest reply = ReplyRequest::Wanted);
+  // Resets the sleep timer; answers the sleep time limit.
+  Result<SleepTimeLimit> keep_alive();
+  // Sends KEEPALIVE with no reply: resets the sleep timer for free.
+  Result<void> keep_alive_no_reply();
+  // Bytes an I2C transaction has ready; BrickStatus 0x20 while it runs.
+  Result<LsStatus> ls_get_status(std::uint8_t port);
+  // Starts an I2C transaction: tx out (device address first), rx_length bytes back.
+  Result<void> ls_write(std::uint8_t port, std::span<const std::uint8_t> tx, std::uint8_t rx_length,
+                        ReplyRequest reply = ReplyRequest::Wanted);
+  // The bytes an I2C transaction read; BrickStatus 0x20 while it runs.
+  Result<LsData> ls_read(std::uint8_t port);
+  // The name of the running program; BrickStatus 0xEC when none runs.
+  Result<ProgramName> get_current_program_name();
+  // Reads a message from the brick's outbox remote_inbox (10-19) into local_inbox.
+  Result<Message> message_read(std::uint8_t remote_inbox, std::uint8_t local_inbox, bool remove);
+  // Protocol and firmware versions.
+  Result<FirmwareVersion> get_firmware_version();
+  // Name, Bluetooth address, signal strength and free flash.
+  Result<DeviceInfo> get_device_info();
+
+ private:
+  template <class Cmd>
+  Result<void> ack(const Cmd& cmd, ReplyRequest reply) {
+    if (reply == ReplyRequest::NotWanted) return send(cmd);
+    auto r = call(cmd);
+    if (!r) return r.error();
+    return {};
+  }
+  Result<void> transmit(std::span<const std::uint8_t> telegram, std::uint8_t opcode);
+  Result<std::span<const std::uint8_t>> next_reply(std::uint8_t opcode,
+                                                   std::span<std::uint8_t> buf);
+
+  Link& link_;
+  ClientOptions options_;
+  std::shared_ptr<spdlog::logger> log_;
+  std::array<std::uint8_t, kMaxPending> pending_{};
+  std::size_t pending_head_ = 0;
+  std::size_t pending_count_ = 0;
+  std::size_t stale_ = 0;  // replies still owed to requests that timed out
+  std::uint64_t replies_ = 0;
+};
+
+}  // namespace nxtloop::protocol

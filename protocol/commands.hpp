@@ -1,0 +1,588 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+// Typed NXT direct and system commands and their replies (nxt-protocol.md section 2).
+//
+// Each command is a value type named after the protocol command. Its wire layout is given
+// once, in `fields`, which the codec walks to encode, decode and size it; `invalid` names the
+// first field outside what the protocol allows. `Reply` is the payload that follows
+// `02 <opcode> <status>` in the brick's answer.
+#pragma once
+
+#include <algorithm>
+#include <array>
+#include <cstdint>
+#include <span>
+#include <string_view>
+#include <variant>
+
+#include "protocol/opcode.hpp"
+
+namespace nxtloop::protocol {
+
+// A NUL-padded text field of exactly N bytes on the wire.
+template <std::size_t N>
+struct FixedString {
+  std::array<char, N> bytes{};
+
+  static constexpr std::size_t kCapacity = N;
+
+  // Copies at most N characters; check `fits` first where the protocol needs a terminator.
+  static constexpr FixedString from(std::string_view text) noexcept {
+    FixedString s;
+    std::copy_n(text.begin(), std::min(text.size(), N), s.bytes.begin());
+    return s;
+  }
+  static constexpr bool fits(std::string_view text, bool needs_nul) noexcept {
+    return text.size() <= (needs_nul ? N - 1 : N);
+  }
+  // The text up to the first NUL.
+  constexpr std::string_view view() const noexcept {
+    const auto* end = std::find(bytes.begin(), bytes.end(), '\0');
+    return {bytes.data(), static_cast<std::size_t>(end - bytes.begin())};
+  }
+  friend constexpr bool operator==(const FixedString& a, const FixedString& b) noexcept {
+    return a.view() == b.view();
+  }
+};
+
+// Up to N bytes with their count; the wire form (count byte, padding) is the command's.
+template <std::size_t N>
+struct ByteBuffer {
+  std::array<std::uint8_t, N> data{};
+  std::uint8_t size = 0;
+
+  static constexpr std::size_t kCapacity = N;
+
+  static constexpr ByteBuffer from(std::span<const std::uint8_t> bytes) noexcept {
+    ByteBuffer b;
+    b.size = static_cast<std::uint8_t>(std::min(bytes.size(), N));
+    std::copy_n(bytes.begin(), b.size, b.data.begin());
+    return b;
+  }
+  constexpr std::span<const std::uint8_t> view() const noexcept { return {data.data(), size}; }
+  friend constexpr bool operator==(const ByteBuffer& a, const ByteBuffer& b) noexcept {
+    return std::ranges::equal(a.view(), b.view());
+  }
+};
+
+using FileName = FixedString<20>;  // 15.3 name and NUL: at most 19 characters
+
+// Output ports and the SETOUTPUTSTATE fields.
+inline constexpr std::uint8_t kPortA = 0, kPortB = 1, kPortC = 2, kAllOutputPorts = 0xFF;
+inline constexpr std::uint8_t kNumInputPorts = 4;
+
+namespace output_mode {
+inline constexpr std::uint8_t kMotorOn = 0x01;
+inline constexpr std::uint8_t kBrake = 0x02;
+inline constexpr std::uint8_t kRegulated = 0x04;
+}  // namespace output_mode
+
+enum class RegulationMode : std::uint8_t { Idle = 0, MotorSpeed = 1, MotorSync = 2 };
+enum class RunState : std::uint8_t { Idle = 0x00, RampUp = 0x10, Running = 0x20, RampDown = 0x40 };
+
+enum class SensorType : std::uint8_t {
+  NoSensor = 0x00,
+  Switch = 0x01,
+  Temperature = 0x02,
+  Reflection = 0x03,
+  Angle = 0x04,
+  LightActive = 0x05,
+  LightInactive = 0x06,
+  SoundDb = 0x07,
+  SoundDba = 0x08,
+  Custom = 0x09,
+  LowSpeed = 0x0A,
+  LowSpeed9V = 0x0B,
+  HighSpeed = 0x0C,
+  ColorFull = 0x0D,
+  ColorRed = 0x0E,
+  ColorGreen = 0x0F,
+  ColorBlue = 0x10,
+  ColorNone = 0x11,
+};
+inline constexpr std::uint8_t kLastSensorType = 0x11;
+
+// Sensor modes occupy the top three bits; the low five are the slope.
+namespace sensor_mode {
+inline constexpr std::uint8_t kRaw = 0x00;
+inline constexpr std::uint8_t kBoolean = 0x20;
+inline constexpr std::uint8_t kTransitionCount = 0x40;
+inline constexpr std::uint8_t kPeriodCounter = 0x60;
+inline constexpr std::uint8_t kPercentFullScale = 0x80;
+inline constexpr std::uint8_t kCelsius = 0xA0;
+inline constexpr std::uint8_t kFahrenheit = 0xC0;
+inline constexpr std::uint8_t kAngleSteps = 0xE0;
+}  // namespace sensor_mode
+
+namespace detail {
+constexpr bool output_port_ok(std::uint8_t p) { return p <= kPortC; }
+constexpr bool input_port_ok(std::uint8_t p) { return p < kNumInputPorts; }
+constexpr bool percent_ok(std::int8_t v) { return v >= -100 && v <= 100; }
+constexpr bool run_state_ok(RunState s) {
+  return s == RunState::Idle || s == RunState::RampUp || s == RunState::Running ||
+         s == RunState::RampDown;
+}
+}  // namespace detail
+
+// The reply of every command that answers only a status.
+struct Ack {
+  template <class V, class S>
+  static constexpr void fields(V&, S&) {}
+  friend bool operator==(const Ack&, const Ack&) = default;
+};
+
+// ---- replies with a payload -----------------------------------------------------------
+
+struct OutputState {
+  std::uint8_t port = 0;
+  std::int8_t power = 0;
+  std::uint8_t mode = 0;
+  RegulationMode regulation = RegulationMode::Idle;
+  std::int8_t turn_ratio = 0;
+  RunState run_state = RunState::Idle;
+  std::uint32_t tacho_limit = 0;
+  std::int32_t tacho_count = 0;        // since the last reset of the motor counter
+  std::int32_t block_tacho_count = 0;  // since the last relative RESETMOTORPOSITION
+  std::int32_t rotation_count = 0;     // since the last absolute RESETMOTORPOSITION
+  template <class V, class S>
+  static constexpr void fields(V& v, S& s) {
+    v(s.port), v(s.power), v(s.mode), v(s.regulation), v(s.turn_ratio), v(s.run_state);
+    v(s.tacho_limit), v(s.tacho_count), v(s.block_tacho_count), v(s.rotation_count);
+  }
+  friend bool operator==(const OutputState&, const OutputState&) = default;
+};
+
+struct InputValues {
+  std::uint8_t port = 0;
+  bool valid = false;
+  bool calibrated = false;
+  SensorType type = SensorType::NoSensor;
+  std::uint8_t mode = 0;
+  std::uint16_t raw = 0;
+  std::uint16_t normalized = 0;
+  std::int16_t scaled = 0;
+  std::int16_t calibrated_value = 0;
+  template <class V, class S>
+  static constexpr void fields(V& v, S& s) {
+    v(s.port), v(s.valid), v(s.calibrated), v(s.type), v(s.mode);
+    v(s.raw), v(s.normalized), v(s.scaled), v(s.calibrated_value);
+  }
+  friend bool operator==(const InputValues&, const InputValues&) = default;
+};
+
+struct BatteryLevel {
+  std::uint16_t millivolts = 0;
+  template <class V, class S>
+  static constexpr void fields(V& v, S& s) {
+    v(s.millivolts);
+  }
+  friend bool operator==(const BatteryLevel&, const BatteryLevel&) = default;
+};
+
+struct SleepTimeLimit {
+  std::uint32_t milliseconds = 0;
+  template <class V, class S>
+  static constexpr void fields(V& v, S& s) {
+    v(s.milliseconds);
+  }
+  friend bool operator==(const SleepTimeLimit&, const SleepTimeLimit&) = default;
+};
+
+struct LsStatus {
+  std::uint8_t bytes_ready = 0;
+  template <class V, class S>
+  static constexpr void fields(V& v, S& s) {
+    v(s.bytes_ready);
+  }
+  friend bool operator==(const LsStatus&, const LsStatus&) = default;
+};
+
+// LSREAD: the count of bytes read, then 16 bytes, zero-padded.
+struct LsData {
+  ByteBuffer<16> data;
+  template <class V, class S>
+  static constexpr void fields(V& v, S& s) {
+    v.count(s.data), v.padded(s.data);
+  }
+  friend bool operator==(const LsData&, const LsData&) = default;
+};
+
+struct ProgramName {
+  FileName file_name;
+  template <class V, class S>
+  static constexpr void fields(V& v, S& s) {
+    v(s.file_name);
+  }
+  friend bool operator==(const ProgramName&, const ProgramName&) = default;
+};
+
+// MESSAGEREAD: local inbox, size, then 59 bytes, zero-padded.
+struct Message {
+  std::uint8_t local_inbox = 0;
+  ByteBuffer<59> data;
+  template <class V, class S>
+  static constexpr void fields(V& v, S& s) {
+    v(s.local_inbox), v.count(s.data), v.padded(s.data);
+  }
+  friend bool operator==(const Message&, const Message&) = default;
+};
+
+struct FirmwareVersion {
+  std::uint8_t protocol_minor = 0;
+  std::uint8_t protocol_major = 0;
+  std::uint8_t firmware_minor = 0;
+  std::uint8_t firmware_major = 0;
+  template <class V, class S>
+  static constexpr void fields(V& v, S& s) {
+    v(s.protocol_minor), v(s.protocol_major), v(s.firmware_minor), v(s.firmware_major);
+  }
+  friend bool operator==(const FirmwareVersion&, const FirmwareVersion&) = default;
+};
+
+struct DeviceInfo {
+  FixedString<15> name;
+  std::array<std::uint8_t, 7> bluetooth_address{};  // six address bytes in display order, then 0
+  std::uint32_t signal_strength = 0;
+  std::uint32_t free_flash = 0;
+  template <class V, class S>
+  static constexpr void fields(V& v, S& s) {
+    v(s.name), v(s.bluetooth_address), v(s.signal_strength), v(s.free_flash);
+  }
+  friend bool operator==(const DeviceInfo&, const DeviceInfo&) = default;
+};
+
+// ---- commands --------------------------------------------------------------------------
+
+// Starts a program stored on the brick.
+struct StartProgram {
+  static constexpr Opcode kOpcode = Opcode::StartProgram;
+  using Reply = Ack;
+  FileName file_name;
+  template <class V, class S>
+  static constexpr void fields(V& v, S& s) {
+    v(s.file_name);
+  }
+  const char* invalid() const {
+    return file_name.bytes.back() == '\0' ? nullptr : "file name is at most 19 characters";
+  }
+  friend bool operator==(const StartProgram&, const StartProgram&) = default;
+};
+
+// Stops the running program; 0xEC when none runs.
+struct StopProgram {
+  static constexpr Opcode kOpcode = Opcode::StopProgram;
+  using Reply = Ack;
+  template <class V, class S>
+  static constexpr void fields(V&, S&) {}
+  const char* invalid() const { return nullptr; }
+  friend bool operator==(const StopProgram&, const StopProgram&) = default;
+};
+
+// Plays a sound file stored on the brick, once or looping.
+struct PlaySoundFile {
+  static constexpr Opcode kOpcode = Opcode::PlaySoundFile;
+  using Reply = Ack;
+  bool loop = false;
+  FileName file_name;
+  template <class V, class S>
+  static constexpr void fields(V& v, S& s) {
+    v(s.loop), v(s.file_name);
+  }
+  const char* invalid() const {
+    return file_name.bytes.back() == '\0' ? nullptr : "file name is at most 19 characters";
+  }
+  friend bool operator==(const PlaySoundFile&, const PlaySoundFile&) = default;
+};
+
+// Plays a tone of the given frequency for the given time.
+struct PlayTone {
+  static constexpr Opcode kOpcode = Opcode::PlayTone;
+  using Reply = Ack;
+  std::uint16_t frequency_hz = 0;
+  std::uint16_t duration_ms = 0;
+  template <class V, class S>
+  static constexpr void fields(V& v, S& s) {
+    v(s.frequency_hz), v(s.duration_ms);
+  }
+  const char* invalid() const { return nullptr; }
+  friend bool operator==(const PlayTone&, const PlayTone&) = default;
+};
+
+// Sets a motor's power, mode, regulation, turn ratio, run state and tacho limit.
+struct SetOutputState {
+  static constexpr Opcode kOpcode = Opcode::SetOutputState;
+  using Reply = Ack;
+  std::uint8_t port = kPortA;  // 0-2, or 0xFF for all three
+  std::int8_t power = 0;       // -100..100
+  std::uint8_t mode = 0;       // output_mode bits
+  RegulationMode regulation = RegulationMode::Idle;
+  std::int8_t turn_ratio = 0;  // -100..100
+  RunState run_state = RunState::Idle;
+  std::uint32_t tacho_limit = 0;  // degrees; 0 runs forever
+  template <class V, class S>
+  static constexpr void fields(V& v, S& s) {
+    v(s.port), v(s.power), v(s.mode), v(s.regulation), v(s.turn_ratio), v(s.run_state);
+    v(s.tacho_limit);
+  }
+  const char* invalid() const {
+    if (!detail::output_port_ok(port) && port != kAllOutputPorts)
+      return "output port must be 0-2 or 0xFF";
+    if (!detail::percent_ok(power)) return "power must be in -100..100";
+    if (mode > 0x07) return "mode has bits other than MOTORON, BRAKE, REGULATED";
+    if (static_cast<std::uint8_t>(regulation) > 2) return "regulation must be 0-2";
+    if (!detail::percent_ok(turn_ratio)) return "turn ratio must be in -100..100";
+    if (!detail::run_state_ok(run_state)) return "run state must be IDLE, RAMPUP, RUNNING or RAMPDOWN";
+    return nullptr;
+  }
+  friend bool operator==(const SetOutputState&, const SetOutputState&) = default;
+};
+
+// Sets an input port's sensor type and mode.
+struct SetInputMode {
+  static constexpr Opcode kOpcode = Opcode::SetInputMode;
+  using Reply = Ack;
+  std::uint8_t port = 0;  // 0-3
+  SensorType type = SensorType::NoSensor;
+  std::uint8_t mode = sensor_mode::kRaw;
+  template <class V, class S>
+  static constexpr void fields(V& v, S& s) {
+    v(s.port), v(s.type), v(s.mode);
+  }
+  const char* invalid() const {
+    if (!detail::input_port_ok(port)) return "input port must be 0-3";
+    if (static_cast<std::uint8_t>(type) > kLastSensorType) return "unknown sensor type";
+    return nullptr;
+  }
+  friend bool operator==(const SetInputMode&, const SetInputMode&) = default;
+};
+
+// Reads a motor's state and its three counters.
+struct GetOutputState {
+  static constexpr Opcode kOpcode = Opcode::GetOutputState;
+  using Reply = OutputState;
+  std::uint8_t port = 0;  // 0-2
+  template <class V, class S>
+  static constexpr void fields(V& v, S& s) {
+    v(s.port);
+  }
+  const char* invalid() const {
+    return detail::output_port_ok(port) ? nullptr : "output port must be 0-2";
+  }
+  friend bool operator==(const GetOutputState&, const GetOutputState&) = default;
+};
+
+// Reads an input port's values.
+struct GetInputValues {
+  static constexpr Opcode kOpcode = Opcode::GetInputValues;
+  using Reply = InputValues;
+  std::uint8_t port = 0;  // 0-3
+  template <class V, class S>
+  static constexpr void fields(V& v, S& s) {
+    v(s.port);
+  }
+  const char* invalid() const {
+    return detail::input_port_ok(port) ? nullptr : "input port must be 0-3";
+  }
+  friend bool operator==(const GetInputValues&, const GetInputValues&) = default;
+};
+
+// Resets an input port's scaled value (e.g. a transition count).
+struct ResetInputScaledValue {
+  static constexpr Opcode kOpcode = Opcode::ResetInputScaledValue;
+  using Reply = Ack;
+  std::uint8_t port = 0;
+  template <class V, class S>
+  static constexpr void fields(V& v, S& s) {
+    v(s.port);
+  }
+  const char* invalid() const {
+    return detail::input_port_ok(port) ? nullptr : "input port must be 0-3";
+  }
+  friend bool operator==(const ResetInputScaledValue&, const ResetInputScaledValue&) = default;
+};
+
+// Writes a message into one of the running program's inboxes. `data` is sent as it is:
+// text messages carry their NUL, as `text` builds them.
+struct MessageWrite {
+  static constexpr Opcode kOpcode = Opcode::MessageWrite;
+  using Reply = Ack;
+  std::uint8_t inbox = 0;  // 0-9
+  ByteBuffer<59> data;     // 1..59 bytes
+  static MessageWrite text(std::uint8_t inbox, std::string_view text) {
+    MessageWrite m;
+    m.inbox = inbox;
+    m.data.size = static_cast<std::uint8_t>(std::min<std::size_t>(text.size(), 58) + 1);
+    std::copy_n(text.begin(), m.data.size - 1, m.data.data.begin());
+    m.data.data[m.data.size - 1] = 0;
+    return m;
+  }
+  template <class V, class S>
+  static constexpr void fields(V& v, S& s) {
+    v(s.inbox), v.count(s.data), v.bytes(s.data);
+  }
+  const char* invalid() const {
+    if (inbox > 9) return "inbox must be 0-9";
+    if (data.size == 0) return "a message has at least one byte (its NUL)";
+    return nullptr;
+  }
+  friend bool operator==(const MessageWrite&, const MessageWrite&) = default;
+};
+
+// Resets a motor's block tacho count (relative) or rotation count (absolute).
+struct ResetMotorPosition {
+  static constexpr Opcode kOpcode = Opcode::ResetMotorPosition;
+  using Reply = Ack;
+  std::uint8_t port = 0;  // 0-2
+  bool relative = false;  // true: block tacho count; false: rotation count
+  template <class V, class S>
+  static constexpr void fields(V& v, S& s) {
+    v(s.port), v(s.relative);
+  }
+  const char* invalid() const {
+    return detail::output_port_ok(port) ? nullptr : "output port must be 0-2";
+  }
+  friend bool operator==(const ResetMotorPosition&, const ResetMotorPosition&) = default;
+};
+
+// Reads the battery voltage in millivolts.
+struct GetBatteryLevel {
+  static constexpr Opcode kOpcode = Opcode::GetBatteryLevel;
+  using Reply = BatteryLevel;
+  template <class V, class S>
+  static constexpr void fields(V&, S&) {}
+  const char* invalid() const { return nullptr; }
+  friend bool operator==(const GetBatteryLevel&, const GetBatteryLevel&) = default;
+};
+
+// Stops any sound being played.
+struct StopSoundPlayback {
+  static constexpr Opcode kOpcode = Opcode::StopSoundPlayback;
+  using Reply = Ack;
+  template <class V, class S>
+  static constexpr void fields(V&, S&) {}
+  const char* invalid() const { return nullptr; }
+  friend bool operator==(const StopSoundPlayback&, const StopSoundPlayback&) = default;
+};
+
+// Resets the brick's sleep timer; answers the sleep time limit.
+struct KeepAlive {
+  static constexpr Opcode kOpcode = Opcode::KeepAlive;
+  using Reply = SleepTimeLimit;
+  template <class V, class S>
+  static constexpr void fields(V&, S&) {}
+  const char* invalid() const { return nullptr; }
+  friend bool operator==(const KeepAlive&, const KeepAlive&) = default;
+};
+
+// How many bytes an I2C transaction on the port has ready.
+struct LsGetStatus {
+  static constexpr Opcode kOpcode = Opcode::LsGetStatus;
+  using Reply = LsStatus;
+  std::uint8_t port = 0;
+  template <class V, class S>
+  static constexpr void fields(V& v, S& s) {
+    v(s.port);
+  }
+  const char* invalid() const {
+    return detail::input_port_ok(port) ? nullptr : "input port must be 0-3";
+  }
+  friend bool operator==(const LsGetStatus&, const LsGetStatus&) = default;
+};
+
+// Starts an I2C transaction: tx bytes out (device address first), rx bytes to read back.
+struct LsWrite {
+  static constexpr Opcode kOpcode = Opcode::LsWrite;
+  using Reply = Ack;
+  std::uint8_t port = 0;
+  ByteBuffer<16> tx;
+  std::uint8_t rx_length = 0;  // 0-16
+  template <class V, class S>
+  static constexpr void fields(V& v, S& s) {
+    v(s.port), v.count(s.tx), v(s.rx_length), v.bytes(s.tx);
+  }
+  const char* invalid() const {
+    if (!detail::input_port_ok(port)) return "input port must be 0-3";
+    if (tx.size == 0) return "an I2C write sends at least the device address";
+    if (rx_length > 16) return "an I2C read is at most 16 bytes";
+    return nullptr;
+  }
+  friend bool operator==(const LsWrite&, const LsWrite&) = default;
+};
+
+// Fetches the bytes an I2C transaction read.
+struct LsRead {
+  static constexpr Opcode kOpcode = Opcode::LsRead;
+  using Reply = LsData;
+  std::uint8_t port = 0;
+  template <class V, class S>
+  static constexpr void fields(V& v, S& s) {
+    v(s.port);
+  }
+  const char* invalid() const {
+    return detail::input_port_ok(port) ? nullptr : "input port must be 0-3";
+  }
+  friend bool operator==(const LsRead&, const LsRead&) = default;
+};
+
+// The name of the running program; 0xEC when none runs.
+struct GetCurrentProgramName {
+  static constexpr Opcode kOpcode = Opcode::GetCurrentProgramName;
+  using Reply = ProgramName;
+  template <class V, class S>
+  static constexpr void fields(V&, S&) {}
+  const char* invalid() const { return nullptr; }
+  friend bool operator==(const GetCurrentProgramName&, const GetCurrentProgramName&) = default;
+};
+
+// Reads (and optionally removes) a message from the program's outbox queues.
+struct MessageRead {
+  static constexpr Opcode kOpcode = Opcode::MessageRead;
+  using Reply = Message;
+  std::uint8_t remote_inbox = 10;  // 0-19; 10-19 are the brick's outboxes
+  std::uint8_t local_inbox = 0;    // 0-9
+  bool remove = false;
+  template <class V, class S>
+  static constexpr void fields(V& v, S& s) {
+    v(s.remote_inbox), v(s.local_inbox), v(s.remove);
+  }
+  const char* invalid() const {
+    if (remote_inbox > 19) return "remote inbox must be 0-19";
+    if (local_inbox > 9) return "local inbox must be 0-9";
+    return nullptr;
+  }
+  friend bool operator==(const MessageRead&, const MessageRead&) = default;
+};
+
+// System command: protocol and firmware versions.
+struct GetFirmwareVersion {
+  static constexpr Opcode kOpcode = Opcode::GetFirmwareVersion;
+  using Reply = FirmwareVersion;
+  template <class V, class S>
+  static constexpr void fields(V&, S&) {}
+  const char* invalid() const { return nullptr; }
+  friend bool operator==(const GetFirmwareVersion&, const GetFirmwareVersion&) = default;
+};
+
+// System command: name, Bluetooth address, signal strength, free flash.
+struct GetDeviceInfo {
+  static constexpr Opcode kOpcode = Opcode::GetDeviceInfo;
+  using Reply = DeviceInfo;
+  template <class V, class S>
+  static constexpr void fields(V&, S&) {}
+  const char* invalid() const { return nullptr; }
+  friend bool operator==(const GetDeviceInfo&, const GetDeviceInfo&) = default;
+};
+
+// Every command the codec knows, for decoding a telegram whose opcode is not known ahead.
+using Command =
+    std::variant<StartProgram, StopProgram, PlaySoundFile, PlayTone, SetOutputState, SetInputMode,
+                 GetOutputState, GetInputValues, ResetInputScaledValue, MessageWrite,
+                 ResetMotorPosition, GetBatteryLevel, StopSoundPlayback, KeepAlive, LsGetStatus,
+                 LsWrite, LsRead, GetCurrentProgramName, MessageRead, GetFirmwareVersion,
+                 GetDeviceInfo>;
+
+template <class Cmd>
+constexpr bool is_system_command() {
+  return static_cast<std::uint8_t>(Cmd::kOpcode) >= 0x80;
+}
+
+}  // namespace nxtloop::protocol

@@ -1,0 +1,32 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+// A link carries whole telegrams to and from one brick. Each implementation adds its own
+// framing (none on USB, a length prefix on Bluetooth streams) and honours a timeout on every
+// call; none of them ever blocks past it.
+#pragma once
+
+#include <chrono>
+#include <cstdint>
+#include <span>
+#include <string>
+
+#include "protocol/result.hpp"
+
+namespace nxtloop::protocol {
+
+using Milliseconds = std::chrono::milliseconds;
+
+class Link {
+ public:
+  virtual ~Link() = default;
+
+  // Sends one telegram of 1 to 64 bytes.
+  virtual Result<void> send(std::span<const std::uint8_t> telegram, Milliseconds timeout) = 0;
+
+  // Receives one telegram into out (64 bytes suffice) and returns its size.
+  virtual Result<std::size_t> receive(std::span<std::uint8_t> out, Milliseconds timeout) = 0;
+
+  // The brick spec this link reaches, e.g. "usb:0016530A0B0C" or "tty:/dev/rfcomm0".
+  virtual const std::string& name() const = 0;
+};
+
+}  // namespace nxtloop::protocol

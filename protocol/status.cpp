@@ -1,0 +1,79 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+#include "protocol/status.hpp"
+
+#include <array>
+
+namespace nxtloop::protocol {
+namespace {
+
+struct StatusInfo {
+  Status status;
+  std::string_view name;
+  std::string_view message;
+};
+
+constexpr std::array kStatuses{
+    StatusInfo{Status::Success, "SUCCESS", "success"},
+    StatusInfo{Status::PendingCommunication, "PENDING_COMMUNICATION",
+               "I2C transaction still in progress: poll again in a few milliseconds"},
+    StatusInfo{Status::MailboxEmpty, "MAILBOX_EMPTY",
+               "mailbox empty: the program on the brick has not written a message yet"},
+    StatusInfo{Status::RequestFailed, "REQUEST_FAILED",
+               "request failed (e.g. the sound file does not exist on the brick)"},
+    StatusInfo{Status::UnknownOpcode, "UNKNOWN_OPCODE",
+               "unknown opcode: the firmware does not implement this command; check the "
+               "firmware version"},
+    StatusInfo{Status::InsanePacket, "INSANE_PACKET",
+               "insane packet: the telegram was malformed; check the link framing"},
+    StatusInfo{Status::DataOutOfRange, "DATA_OUT_OF_RANGE",
+               "data out of range: a field of the command is outside what the brick accepts"},
+    StatusInfo{Status::BusError, "COMMUNICATION_BUS_ERROR",
+               "communication bus error: the I2C sensor did not answer; check the cable and "
+               "that the sensor is on the configured port"},
+    StatusInfo{Status::BufferFull, "COMMUNICATION_BUFFER_FULL",
+               "communication buffer full: the brick is still busy; send commands more slowly"},
+    StatusInfo{Status::InvalidChannel, "INVALID_CHANNEL",
+               "invalid channel: the port number is out of range (inputs 0-3, outputs 0-2)"},
+    StatusInfo{Status::ChannelNotConfigured, "CHANNEL_NOT_CONFIGURED",
+               "channel not configured or busy: set the port to LOWSPEED_9V first, or wait "
+               "for the previous I2C transaction to finish"},
+    StatusInfo{Status::NoActiveProgram, "NO_ACTIVE_PROGRAM",
+               "no active program: start a program on the brick first"},
+    StatusInfo{Status::IllegalSize, "ILLEGAL_SIZE",
+               "illegal size: an I2C transfer is at most 16 bytes each way"},
+    StatusInfo{Status::IllegalMailbox, "ILLEGAL_MAILBOX",
+               "illegal mailbox: inboxes are numbered 0-9 (remote inboxes 10-19)"},
+    StatusInfo{Status::InvalidField, "INVALID_FIELD",
+               "invalid field: the brick cannot address this field of the structure"},
+    StatusInfo{Status::BadInputOutput, "BAD_INPUT_OUTPUT",
+               "bad input or output: the port is not set up for this operation"},
+    StatusInfo{Status::OutOfMemory, "OUT_OF_MEMORY",
+               "out of memory on the brick: stop the running program or free flash"},
+    StatusInfo{Status::BadArguments, "BAD_ARGUMENTS",
+               "bad arguments: the brick rejected the command's fields"},
+};
+
+const StatusInfo* find(Status status) noexcept {
+  for (const auto& info : kStatuses) {
+    if (info.status == status) return &info;
+  }
+  return nullptr;
+}
+
+}  // namespace
+
+bool is_known_status(std::uint8_t byte) noexcept { return find(Status{byte}) != nullptr; }
+
+std::string_view status_name(Status status) noexcept {
+  const auto* info = find(status);
+  return info ? info->name : std::string_view{"UNKNOWN"};
+}
+
+std::string_view status_message(Status status) noexcept {
+  const auto* info = find(status);
+  return info ? info->message
+              : std::string_view{"unknown status: no NXT firmware sends this byte; the reply "
+                                 "is corrupt or the peer is not an NXT"};
+}
+
+}  // namespace nxtloop::protocol
