@@ -1,1 +1,12 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+# Robots as running things, and the programs.
+add_library(nxtloop_daemon STATIC
+  brick_connection.cpp
+  info_command.cpp
+)
+target_link_libraries(nxtloop_daemon PUBLIC nxtloop_protocol PRIVATE nxtloop_warnings)
 
+add_executable(nxtloop nxtloop_main.cpp)
+target_link_libraries(nxtloop PRIVATE nxtloop_daemon CLI11::CLI11 nxtloop_warnings)
+target_compile_definitions(nxtloop PRIVATE NXTLOOP_VERSION="${PROJECT_VERSION}")
+install(TARGETS nxtloop RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

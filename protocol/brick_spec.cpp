@@ -38,7 +38,10 @@ Result<BrickSpec, std::string> parse_brick_spec(std::string_view text) {
   const auto rest = text.substr(colon + 1);
   if (rest.empty()) return bad(text, "nothing after the colon");
   if (kind == "usb") {
-    std::string serial = normalize_usb_serial(rest);
+    std::string serial;
+    for (char c : rest) {
+      if (c != ':') serial.push_back(static_cast<char>(std::toupper(static_cast<unsigned char>(c))));
+    }
     if (serial.empty() || serial.size() > 32 ||
         !std::all_of(serial.begin(), serial.end(), [](char c) { return std::isalnum(static_cast<unsigned char>(c)); })) {
       return bad(text, "a USB serial number is letters and digits, e.g. usb:0016530A0B0C");

@@ -8,6 +8,25 @@
 #include "protocol/opcode.hpp"
 
 namespace nxtloop::protocol {
+namespace {
+
+// For these the message is built from the fields, and the detail is added after it.
+bool uses_detail_alone(Errc code) {
+  switch (code) {
+    case Errc::BrickStatus:
+    case Errc::UnknownStatus:
+    case Errc::WrongLength:
+    case Errc::Truncated:
+    case Errc::TooLong:
+    case Errc::BadFrameLength:
+    case Errc::WrongType:
+    case Errc::WrongOpcode:
+    case Errc::UnknownOpcode: return false;
+    default: return true;
+  }
+}
+
+}  // namespace
 
 std::string_view errc_name(Errc code) noexcept {
   switch (code) {
@@ -71,10 +90,11 @@ std::string Error::message() const {
       out += fmt::format("unknown opcode 0x{:02X}", actual);
       break;
     default:
-      out += errc_name(code);
+      // The detail says it better than the code's name where there is one.
+      out += detail != nullptr ? std::string_view{detail} : errc_name(code);
       break;
   }
-  if (detail != nullptr) out += fmt::format(": {}", detail);
+  if (detail != nullptr && !uses_detail_alone(code)) out += fmt::format(": {}", detail);
   if (sys_code != 0 && code != Errc::UsbError) out += fmt::format(" ({})", std::strerror(sys_code));
   if (sys_code != 0 && code == Errc::UsbError) out += fmt::format(" (libusb error {})", sys_code);
   return out;

@@ -13,7 +13,7 @@ struct StatusInfo {
 };
 
 constexpr std::array kStatuses{
-    StatusInfo{Status::Success, "SUCCESS", "success"},
+    StatusInfo{Status::Success, "SUCCESS", "success: the brick carried out the command"},
     StatusInfo{Status::PendingCommunication, "PENDING_COMMUNICATION",
                "I2C transaction still in progress: poll again in a few milliseconds"},
     StatusInfo{Status::MailboxEmpty, "MAILBOX_EMPTY",

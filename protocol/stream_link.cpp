@@ -91,9 +91,10 @@ Result<std::size_t> StreamLink::receive(std::span<std::uint8_t> out, Millisecond
       in_.commit(static_cast<std::size_t>(n));
       continue;
     }
-    if (n == 0) return make_error(Errc::Disconnected, "the peer closed the link");
-    if (errno == EINTR) continue;
-    if (errno != EAGAIN && errno != EWOULDBLOCK) {
+    if (n == 0 && is_socket_) return make_error(Errc::Disconnected, "the peer closed the link");
+    // A terminal in non-canonical mode may read 0 with nothing waiting; only a hangup ends it.
+    if (n < 0 && errno == EINTR) continue;
+    if (n < 0 && errno != EAGAIN && errno != EWOULDBLOCK) {
       const int err = errno;
       return sys_error(is_disconnect(err) ? Errc::Disconnected : Errc::IoError, err, "read");
     }
@@ -104,7 +105,9 @@ Result<std::size_t> StreamLink::receive(std::span<std::uint8_t> out, Millisecond
                                                           : "no reply in time");
     }
     if (ready < 0 && errno != EINTR) return sys_error(Errc::IoError, errno, "poll");
-    // POLLHUP with no data: the next read returns 0 or an error and says so.
+    if (ready > 0 && (p.revents & (POLLHUP | POLLERR)) && !(p.revents & POLLIN)) {
+      return make_error(Errc::Disconnected, "the peer closed the link");
+    }
   }
 }
 

@@ -36,7 +36,7 @@ Result<std::unique_ptr<Link>> open_tcp(std::string_view host, std::uint16_t port
     auto connected = connect_with_timeout(fd, ai->ai_addr, ai->ai_addrlen, connect_timeout);
     if (!connected) {
       last = connected.error();
-      if (last.code == Errc::ConnectFailed) last.detail = "is nxtemu listening there?";
+      if (last.code == Errc::ConnectFailed) last.detail = "nothing accepted the connection: is nxtemu listening there?";
       continue;
     }
     const int one = 1;

@@ -1,1 +1,32 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+find_package(GTest REQUIRED)
+include(GoogleTest)
 
+add_library(nxtloop_test_support STATIC support/scripted_link.cpp support/fake_i2c_brick.cpp
+  support/stream_peer.cpp)
+target_link_libraries(nxtloop_test_support PUBLIC nxtloop_protocol GTest::gtest PRIVATE nxtloop_warnings)
+
+function(nxtloop_test name)
+  add_executable(${name} ${ARGN})
+  target_link_libraries(${name} PRIVATE nxtloop_test_support nxtloop_daemon GTest::gtest_main nxtloop_warnings)
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 30 PROPERTIES TIMEOUT 120)
+endfunction()
+
+nxtloop_test(protocol_tests
+  protocol/brick_client_test.cpp
+  protocol/brick_spec_test.cpp
+  protocol/codec_reject_test.cpp
+  protocol/codec_roundtrip_test.cpp
+  protocol/codec_vectors_test.cpp
+  protocol/framing_test.cpp
+  protocol/hitechnic_compass_test.cpp
+  protocol/rfcomm_stream_link_test.cpp
+  protocol/serial_link_pty_test.cpp
+  protocol/status_test.cpp
+  protocol/tcp_link_test.cpp
+  protocol/usb_link_test.cpp
+)
+nxtloop_test(daemon_tests daemon/info_command_test.cpp)
+
+# A binary of its own: it replaces the global operator new to count allocations.
+nxtloop_test(protocol_alloc_tests protocol/codec_alloc_test.cpp)

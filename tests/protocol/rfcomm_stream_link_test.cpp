@@ -1,0 +1,144 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+// The RFCOMM link's stream logic through a socketpair seam: the same StreamLink that
+// open_rfcomm returns once BlueZ has connected, with the socket's far end played by the test.
+#include <gtest/gtest.h>
+#include <sys/socket.h>
+
+#include <bluetooth/bluetooth.h>
+#include <bluetooth/rfcomm.h>
+
+#include <cerrno>
+#include <thread>
+
+#include "protocol/brick_client.hpp"
+#include "protocol/rfcomm_link.hpp"
+#include "protocol/stream_link.hpp"
+#include "tests/support/stream_peer.hpp"
+
+namespace nxtloop::protocol {
+namespace {
+
+using testing::Bytes;
+
+struct Pair {
+  UniqueFd link_end;
+  UniqueFd peer_end;
+};
+
+Pair socket_pair() {
+  int fds[2] = {-1, -1};
+  EXPECT_EQ(::socketpair(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0, fds), 0);
+  return {UniqueFd{fds[0]}, UniqueFd{fds[1]}};
+}
+
+Bytes read_some(int fd, std::size_t n) {
+  Bytes out(n);
+  std::size_t got = 0;
+  while (got < n) {
+    const ssize_t r = ::read(fd, out.data() + got, n - got);
+    if (r <= 0) break;
+    got += static_cast<std::size_t>(r);
+  }
+  out.resize(got);
+  return out;
+}
+
+constexpr Milliseconds kWait{2000};
+
+TEST(RfcommStreamLink, SendPrefixesTheLength) {
+  auto [a, b] = socket_pair();
+  StreamLink link{std::move(a), "bt:00:16:53:0A:0B:0C"};
+  ASSERT_TRUE(link.send(Bytes{0x00, 0x0b}, kWait).ok());
+  EXPECT_EQ(read_some(b.get(), 4), (Bytes{0x02, 0x00, 0x00, 0x0b}));
+}
+
+TEST(RfcommStreamLink, ReceiveAssemblesAReplyThatArrivesInPieces) {
+  auto [a, b] = socket_pair();
+  StreamLink link{std::move(a), "bt:00:16:53:0A:0B:0C"};
+  const int peer = b.get();
+  testing::write_all(peer, Bytes{0x05});
+  std::thread late{[peer] {
+    std::this_thread::sleep_for(std::chrono::milliseconds{20});
+    testing::write_all(peer, Bytes{0x00, 0x02, 0x0b});
+    std::this_thread::sleep_for(std::chrono::milliseconds{20});
+    testing::write_all(peer, Bytes{0x00, 0x28, 0x23});
+  }};
+  std::array<std::uint8_t, kMaxTelegramSize> buf{};
+  auto n = link.receive(buf, kWait);
+  late.join();
+  ASSERT_TRUE(n.ok()) << n.error().message();
+  EXPECT_EQ(Bytes(buf.begin(), buf.begin() + static_cast<std::ptrdiff_t>(*n)),
+            (Bytes{0x02, 0x0b, 0x00, 0x28, 0x23}));
+}
+
+TEST(RfcommStreamLink, ReceiveSplitsTwoRepliesWrittenAtOnce) {
+  auto [a, b] = socket_pair();
+  StreamLink link{std::move(a), "bt:00:16:53:0A:0B:0C"};
+  testing::write_all(b.get(), Bytes{0x03, 0x00, 0x02, 0x04, 0x00, 0x04, 0x00, 0x02, 0x0e, 0x00, 0x07});
+  std::array<std::uint8_t, kMaxTelegramSize> buf{};
+  ASSERT_EQ(*link.receive(buf, kWait), 3u);
+  ASSERT_EQ(*link.receive(buf, kWait), 4u);
+  EXPECT_EQ(buf[3], 0x07);
+}
+
+TEST(RfcommStreamLink, SilenceIsATimeout) {
+  auto [a, b] = socket_pair();
+  StreamLink link{std::move(a), "bt:00:16:53:0A:0B:0C"};
+  std::array<std::uint8_t, kMaxTelegramSize> buf{};
+  auto n = link.receive(buf, Milliseconds{10});
+  ASSERT_FALSE(n.ok());
+  EXPECT_EQ(n.error().code, Errc::Timeout);
+}
+
+TEST(RfcommStreamLink, APeerThatClosesIsADisconnect) {
+  auto [a, b] = socket_pair();
+  StreamLink link{std::move(a), "bt:00:16:53:0A:0B:0C"};
+  b.reset();
+  std::array<std::uint8_t, kMaxTelegramSize> buf{};
+  EXPECT_EQ(link.receive(buf, kWait).error().code, Errc::Disconnected);
+  EXPECT_EQ(link.send(Bytes{0x00, 0x0b}, kWait).error().code, Errc::Disconnected);
+}
+
+TEST(RfcommStreamLink, ABadLengthPrefixIsAFramingError) {
+  auto [a, b] = socket_pair();
+  StreamLink link{std::move(a), "bt:00:16:53:0A:0B:0C"};
+  testing::write_all(b.get(), Bytes{0x50, 0x00, 0x02});
+  std::array<std::uint8_t, kMaxTelegramSize> buf{};
+  auto n = link.receive(buf, kWait);
+  ASSERT_FALSE(n.ok());
+  EXPECT_EQ(n.error().code, Errc::BadFrameLength);
+  EXPECT_EQ(n.error().actual, 0x50);
+}
+
+TEST(RfcommStreamLink, CarriesABrickClientConversation) {
+  auto [a, b] = socket_pair();
+  StreamLink link{std::move(a), "bt:00:16:53:0A:0B:0C"};
+  testing::StreamPeer peer{std::move(b), [](std::span<const std::uint8_t> req) -> std::vector<Bytes> {
+                             if (req[1] == 0x0b) return {Bytes{0x02, 0x0b, 0x00, 0x28, 0x23}};
+                             return {};
+                           }};
+  BrickClient client{link};
+  auto battery = client.get_battery_level();
+  ASSERT_TRUE(battery.ok()) << battery.error().message();
+  EXPECT_EQ(battery->millivolts, 9000);
+}
+
+TEST(RfcommLink, NoBluetoothStackIsAClearError) {
+  const int probe = ::socket(AF_BLUETOOTH, SOCK_STREAM, BTPROTO_RFCOMM);
+  if (probe >= 0) {
+    ::close(probe);
+    GTEST_SKIP() << "this machine has Bluetooth; the missing-stack path cannot be shown here";
+  }
+  auto link = open_rfcomm("00:16:53:0A:0B:0C", Milliseconds{100});
+  ASSERT_FALSE(link.ok());
+  EXPECT_EQ(link.error().code, Errc::NotSupported);
+  EXPECT_EQ(link.error().sys_code, EAFNOSUPPORT);
+  EXPECT_NE(link.error().message().find("Bluetooth is not available on this machine"), std::string::npos);
+}
+
+TEST(RfcommLink, RefusesAMalformedAddress) {
+  EXPECT_EQ(open_rfcomm("00:16:53", Milliseconds{100}).error().code, Errc::InvalidArgument);
+}
+
+}  // namespace
+}  // namespace nxtloop::protocol
