@@ -91,15 +91,22 @@ Result<std::size_t> StreamLink::receive(std::span<std::uint8_t> out, Millisecond
       in_.commit(static_cast<std::size_t>(n));
       continue;
     }
-    if (n == 0 && is_socket_) return make_error(Errc::Disconnected, "the peer closed the link");
-    // A terminal in non-canonical mode may read 0 with nothing waiting; only a hangup ends it.
+    if (n == 0) {
+      // A socket reads 0 only at its end. A terminal reads 0 when hung up (and, in some
+      // modes, when nothing waits): ask poll which.
+      pollfd hup{fd_.get(), POLLIN, 0};
+      if (is_socket_ || (::poll(&hup, 1, 0) > 0 && (hup.revents & POLLHUP))) {
+        return make_error(Errc::Disconnected, "the peer closed the link");
+      }
+    }
     if (n < 0 && errno == EINTR) continue;
     if (n < 0 && errno != EAGAIN && errno != EWOULDBLOCK) {
       const int err = errno;
       return sys_error(is_disconnect(err) ? Errc::Disconnected : Errc::IoError, err, "read");
     }
     pollfd p{fd_.get(), POLLIN, 0};
-    const int ready = ::poll(&p, 1, remaining_ms(deadline));
+    const int wait = remaining_ms(deadline);
+    const int ready = wait == 0 ? 0 : ::poll(&p, 1, wait);
     if (ready == 0) {
       return make_error(Errc::Timeout, in_.buffered() > 0 ? "only part of a reply arrived in time"
                                                           : "no reply in time");
