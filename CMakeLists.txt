@@ -33,6 +33,12 @@ if(NXTLOOP_SANITIZE)
   add_link_options(-fsanitize=address,undefined)
 endif()
 
+if(NXTLOOP_FUZZ)
+  # Coverage instrumentation for the code under test, not only the fuzz driver.
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
 add_subdirectory(protocol)
 
 if(NXTLOOP_FUZZ)
