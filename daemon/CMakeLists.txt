@@ -4,7 +4,7 @@ add_library(nxtloop_daemon STATIC
   brick_connection.cpp
   info_command.cpp
 )
-target_link_libraries(nxtloop_daemon PUBLIC nxtloop_protocol PRIVATE nxtloop_warnings)
+target_link_libraries(nxtloop_daemon PUBLIC nxtloop_protocol nxtloop_sim PRIVATE nxtloop_warnings)
 
 add_executable(nxtloop nxtloop_main.cpp)
 target_link_libraries(nxtloop PRIVATE nxtloop_daemon CLI11::CLI11 nxtloop_warnings)

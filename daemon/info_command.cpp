@@ -35,9 +35,11 @@ int run_info(const InfoOptions& options, std::FILE* out, std::FILE* err) {
     fmt::print(err, "nxtloop: brick {}: {}\n", brick, e.message());
     return 1;
   };
-  auto connection = connect_brick(*spec);
+  protocol::SteadyClock clock;
+  auto connection = connect_brick(*spec, clock);
   if (!connection) return fail(connection.error());
-  protocol::BrickClient client{*connection->link, protocol::ClientOptions{options.timeout}};
+  protocol::Link& link = connection->link();
+  protocol::BrickClient client{link, protocol::ClientOptions{options.timeout}};
 
   auto device = client.get_device_info();
   if (!device) return fail(device.error());
@@ -47,7 +49,7 @@ int run_info(const InfoOptions& options, std::FILE* out, std::FILE* err) {
   if (!battery) return fail(battery.error());
 
   const auto& a = device->bluetooth_address;
-  fmt::print(out, "brick       {}\n", connection->link->name());
+  fmt::print(out, "brick       {}\n", link.name());
   fmt::print(out, "name        {}\n", printable(device->name.view()));
   fmt::print(out, "bluetooth   {:02X}:{:02X}:{:02X}:{:02X}:{:02X}:{:02X}\n", a[0], a[1], a[2], a[3],
              a[4], a[5]);
@@ -56,7 +58,6 @@ int run_info(const InfoOptions& options, std::FILE* out, std::FILE* err) {
   fmt::print(out, "battery     {} mV\n", battery->millivolts);
   fmt::print(out, "free flash  {} bytes\n", device->free_flash);
 
-  protocol::SteadyClock clock;
   protocol::HiTechnicCompass compass{client, clock};
   auto report_no_compass = [&](const protocol::Error& e) {
     // A missing compass is a finding, not a failure; a dead link is a failure.

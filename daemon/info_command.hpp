@@ -10,7 +10,7 @@
 namespace nxtloop::daemon {
 
 struct InfoOptions {
-  std::string brick = "usb";
+  std::string brick = "emu";
   protocol::Milliseconds timeout{1000};
 };
 

@@ -1,0 +1,53 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+// Everything that describes one emulated robot and its brick. The defaults are the paper's
+// robot (algorithms.md section 4) with the NXT's published motor figures; a robot file
+// (TOML) overrides any of them.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "protocol/result.hpp"
+
+namespace nxtloop::sim {
+
+struct MotorConfig {
+  double no_load_rpm_at_9v = 170.0;  // NXT motor, unloaded, at 9 V
+  double time_constant_s = 0.08;     // first-order lag from power to speed
+  double brake_time_constant_s = 0.01;
+  double coast_time_constant_s = 0.25;
+  double static_friction_power = 8.0;  // |power| at or below this does not turn a loaded wheel
+  double backlash_deg = 1.0;           // gear play between shaft and wheel
+  double regulated_full_rpm = 150.0;   // speed at power 100 under speed regulation
+};
+
+struct CompassConfig {
+  std::uint8_t port = 0;            // input port index (the brick's port 1)
+  double initial_heading_deg = 0.0; // compass reading at yaw 0
+  double noise_deg = 0.5;           // Gaussian, standard deviation
+  double refresh_hz = 100.0;
+  bool present = true;
+};
+
+struct RobotConfig {
+  std::string name = "NXT";
+  double wheel_radius_m = 0.028;
+  double wheel_separation_m = 0.094;
+  std::uint8_t left_motor = 0;   // A
+  std::uint8_t right_motor = 1;  // B
+  double physics_hz = 1000.0;
+  double battery_mv = 8200.0;
+  std::uint32_t sleep_limit_ms = 10 * 60 * 1000;
+  std::uint32_t free_flash = 54272;
+  std::vector<std::string> programs = {"demo.rxe"};
+  std::vector<std::string> sounds = {"! Startup.rso", "! Click.rso", "Woops.rso"};
+  double x_m = 0.0, y_m = 0.0, theta_deg = 0.0;  // start pose, theta counter-clockwise from x
+  MotorConfig motor;
+  CompassConfig compass;
+};
+
+// Reads a robot file; unknown keys and wrong types are errors "FILE:LINE: message".
+Result<RobotConfig, std::string> load_robot_config(const std::string& path);
+
+}  // namespace nxtloop::sim
