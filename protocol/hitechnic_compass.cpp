@@ -65,6 +65,8 @@ Result<LsData> HiTechnicCompass::poll_read(std::uint8_t expected_count) {
       e.opcode = static_cast<std::uint8_t>(Opcode::LsRead);
       return e;
     }
+    // The bus moves about a byte a millisecond: asking again at once only costs replies.
+    clock_.sleep_for(options_.poll_interval);
   }
 }
 
@@ -79,6 +81,7 @@ Result<void> HiTechnicCompass::wait_idle() {
       e.opcode = static_cast<std::uint8_t>(Opcode::LsGetStatus);
       return e;
     }
+    clock_.sleep_for(options_.poll_interval);
   }
 }
 

@@ -41,6 +41,7 @@ struct CompassOptions {
   Clock::duration settle = std::chrono::milliseconds{100};  // after SETINPUTMODE
   Clock::duration read_budget = std::chrono::milliseconds{200};  // polling one transaction
   int max_polls = 64;                             // and at most this many LSREAD/LSGETSTATUS
+  Clock::duration poll_interval = std::chrono::milliseconds{1};  // wait after a pending answer
 };
 
 class HiTechnicCompass {

@@ -3,7 +3,7 @@
 // look at. C++20 has no std::expected, and this is all of it the project needs.
 #pragma once
 
-#include <cassert>
+#include <cstdlib>
 #include <optional>
 #include <type_traits>
 #include <utility>
@@ -34,17 +34,18 @@ class [[nodiscard]] Result {
   const T* operator->() const { return &value(); }
 
   const E& error() const {
-    assert(!ok());
+    if (ok()) [[unlikely]] std::abort();
     return *std::get_if<1>(&v_);
   }
 
  private:
+  // Reading the value of an error is a bug in the caller: stop there, in every build.
   std::variant<T, E>& checked() {
-    assert(ok());
+    if (!ok()) [[unlikely]] std::abort();
     return v_;
   }
   const std::variant<T, E>& checked() const {
-    assert(ok());
+    if (!ok()) [[unlikely]] std::abort();
     return v_;
   }
   std::variant<T, E> v_;
@@ -59,7 +60,7 @@ class [[nodiscard]] Result<void, E> {
   bool ok() const noexcept { return !e_.has_value(); }
   explicit operator bool() const noexcept { return ok(); }
   const E& error() const {
-    assert(!ok());
+    if (ok()) [[unlikely]] std::abort();
     return *e_;
   }
 

@@ -26,6 +26,12 @@ nxtloop_test(protocol_tests
   protocol/tcp_link_test.cpp
   protocol/usb_link_test.cpp
 )
+nxtloop_test(sim_tests
+  sim/brick_server_faults_test.cpp
+  sim/emulated_brick_test.cpp
+  sim/nxt_motor_test.cpp
+)
+target_link_libraries(sim_tests PRIVATE nxtloop_sim)
 nxtloop_test(daemon_tests daemon/info_command_test.cpp)
 
 # A binary of its own: it replaces the global operator new to count allocations.
