@@ -11,3 +11,9 @@ add_library(nxtloop_sim STATIC
   robot_config.cpp
 )
 target_link_libraries(nxtloop_sim PUBLIC nxtloop_protocol PRIVATE nxtloop_warnings tomlplusplus::tomlplusplus)
+target_sources(nxtloop_sim PRIVATE stream_server.cpp)
+
+add_executable(nxtemu nxtemu_main.cpp)
+target_link_libraries(nxtemu PRIVATE nxtloop_sim CLI11::CLI11 nxtloop_warnings)
+target_compile_definitions(nxtemu PRIVATE NXTLOOP_VERSION="${PROJECT_VERSION}")
+install(TARGETS nxtemu RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -55,7 +55,9 @@ bool BrickServer::advance_to(time_point t) {
                      (faults_.sleep_after_s > 0 && brick_.seconds() >= faults_.sleep_after_s);
   if (timed_out || slept) {
     dropped_ = true;
-    log_->info("{}: link dropped ({})", endpoint_, slept ? "the brick fell asleep" : "fault: time limit");
+    drop_reason_ = slept ? "the brick fell asleep (no KEEPALIVE within its sleep time)"
+                         : "fault injection: the link's time ran out";
+    log_->info("{}: link dropped: {}", endpoint_, drop_reason_);
   }
   return !dropped_;
 }
@@ -98,6 +100,7 @@ ServerOutcome BrickServer::handle(std::span<const std::uint8_t> telegram, time_p
   }
   if (faults_.drop_after_telegrams > 0 && telegrams_ >= faults_.drop_after_telegrams) {
     dropped_ = true;
+    drop_reason_ = "fault injection: the link dropped after its telegram count";
     out.disconnect = true;
     out.reply.size = 0;
     log_->info("{}: link dropped after {} telegrams (fault)", endpoint_, telegrams_);

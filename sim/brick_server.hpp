@@ -43,6 +43,8 @@ class BrickServer {
   std::uint64_t telegrams() const noexcept { return telegrams_; }
   std::uint64_t replies() const noexcept { return replies_; }
   bool dropped() const noexcept { return dropped_; }
+  // Why the link dropped: "the brick fell asleep", "fault: ...".
+  const char* drop_reason() const noexcept { return drop_reason_; }
 
  private:
   EmulatedBrick& brick_;
@@ -57,6 +59,7 @@ class BrickServer {
   std::uint64_t telegrams_ = 0;
   std::uint64_t replies_ = 0;
   bool dropped_ = false;
+  const char* drop_reason_ = "";
 };
 
 }  // namespace nxtloop::sim

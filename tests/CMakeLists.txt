@@ -3,7 +3,7 @@ find_package(GTest REQUIRED)
 include(GoogleTest)
 
 add_library(nxtloop_test_support STATIC support/scripted_link.cpp support/fake_i2c_brick.cpp
-  support/stream_peer.cpp)
+  support/stream_peer.cpp support/child_process.cpp)
 target_link_libraries(nxtloop_test_support PUBLIC nxtloop_protocol GTest::gtest PRIVATE nxtloop_warnings)
 
 function(nxtloop_test name)
@@ -30,8 +30,11 @@ nxtloop_test(sim_tests
   sim/brick_server_faults_test.cpp
   sim/emulated_brick_test.cpp
   sim/nxt_motor_test.cpp
+  sim/nxtemu_test.cpp
 )
 target_link_libraries(sim_tests PRIVATE nxtloop_sim)
+target_compile_definitions(sim_tests PRIVATE NXTEMU_BIN="$<TARGET_FILE:nxtemu>")
+add_dependencies(sim_tests nxtemu)
 nxtloop_test(daemon_tests daemon/info_command_test.cpp)
 
 # A binary of its own: it replaces the global operator new to count allocations.
