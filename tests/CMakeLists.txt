@@ -39,3 +39,10 @@ nxtloop_test(daemon_tests daemon/info_command_test.cpp)
 
 # A binary of its own: it replaces the global operator new to count allocations.
 nxtloop_test(protocol_alloc_tests protocol/codec_alloc_test.cpp)
+
+# The libusb link against emulated bricks on a umockdev bus: needs umockdev's preload.
+find_library(UMOCKDEV_PRELOAD NAMES libumockdev-preload.so.0 libumockdev-preload.so REQUIRED)
+add_executable(sim_usb_tests sim/usb_emulation_test.cpp)
+target_link_libraries(sim_usb_tests PRIVATE nxtloop_sim_usb GTest::gtest_main nxtloop_warnings)
+gtest_discover_tests(sim_usb_tests DISCOVERY_TIMEOUT 30 PROPERTIES TIMEOUT 120
+  ENVIRONMENT "LD_PRELOAD=${UMOCKDEV_PRELOAD};ASAN_OPTIONS=verify_asan_link_order=0:detect_leaks=0")

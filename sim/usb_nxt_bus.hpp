@@ -1,0 +1,49 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+// Emulated NXT bricks on a USB bus that libusb (or any usbdevfs client) can open, built on
+// umockdev: a testbed with one sysfs device per brick (0694:0002 with the NXT's
+// descriptors), whose device node's usbdevfs ioctls (SUBMITURB, REAPURB, DISCARDURB,
+// control transfers on endpoint 0, claim, reset, ...) are answered here, from the brick
+// server. It works only in a process that runs with umockdev's preload library
+// (LD_PRELOAD=libumockdev-preload.so, as umockdev-wrapper sets it).
+#pragma once
+
+#include <memory>
+#include <string>
+
+#include "protocol/clock.hpp"
+#include "protocol/result.hpp"
+#include "sim/brick_server.hpp"
+
+namespace nxtloop::sim {
+
+class UsbNxtBus {
+ public:
+  // Fails with a message naming the package when umockdev's preload is not active.
+  static Result<std::unique_ptr<UsbNxtBus>, std::string> create();
+  ~UsbNxtBus();
+  UsbNxtBus(const UsbNxtBus&) = delete;
+  UsbNxtBus& operator=(const UsbNxtBus&) = delete;
+
+  // Plugs a brick in: serial "0016530A0B0C" (its Bluetooth address in hex). The server
+  // and clock must outlive the bus.
+  Result<void, std::string> plug(BrickServer& server, protocol::Clock& clock, const std::string& serial);
+
+  // USB requests answered so far, for tests: bulk OUT telegrams, bulk IN replies, control.
+  struct Counters {
+    std::uint64_t bulk_out = 0, bulk_in = 0, control = 0, discarded = 0;
+  };
+  Counters counters() const;
+
+  struct Impl;
+
+ private:
+  UsbNxtBus();
+  std::unique_ptr<Impl> impl_;
+};
+
+// The NXT's descriptors as the device sends them (device, configuration, interface, two
+// bulk endpoints): 0694:0002, configuration 1, interface 0 (vendor class), 0x01 OUT and
+// 0x82 IN, 64-byte packets; strings 1 "LEGO", 2 "NXT", 3 the serial number.
+std::string nxt_usb_descriptors_hex();
+
+}  // namespace nxtloop::sim
