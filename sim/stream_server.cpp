@@ -194,18 +194,27 @@ std::string dropped(BrickServer& server) { return fmt::format("link dropped: {}"
 
 }  // namespace
 
-std::string serve_pty(BrickServer& server, const PtyEndpoint& pty, Clock& clock, const std::atomic<bool>& stop) {
-  Session session{server, pty.master(), clock};
+std::string serve_stream(BrickServer& server, int fd, Clock& clock, const std::atomic<bool>& stop) {
+  // The session reads until the descriptor has nothing more: it must not block.
+  if (const int flags = ::fcntl(fd, F_GETFL); flags >= 0) ::fcntl(fd, F_SETFL, flags | O_NONBLOCK);
+  Session session{server, fd, clock};
   while (!stop) {
     if (!server.advance_to(clock.now())) return dropped(server);
     session.flush_due();
-    pollfd p{pty.master(), POLLIN, 0};
+    pollfd p{fd, POLLIN, 0};
     const int ready = ::poll(&p, 1, session.timeout_ms());
-    if (ready > 0 && (p.revents & POLLIN)) {
-      if (session.on_readable() == Session::State::Dropped) return dropped(server);
+    if (ready > 0 && (p.revents & (POLLIN | POLLHUP))) {
+      const auto state = session.on_readable();
+      if (state == Session::State::Dropped) return dropped(server);
+      if (state == Session::State::PeerClosed) return "the client closed the link";
     }
   }
   return "stopped";
+}
+
+std::string serve_pty(BrickServer& server, const PtyEndpoint& pty, Clock& clock, const std::atomic<bool>& stop) {
+  // nxtemu holds the slave open, so the master never reads an end: clients come and go.
+  return serve_stream(server, pty.master(), clock, stop);
 }
 
 std::string serve_tcp(BrickServer& server, const TcpEndpoint& tcp, Clock& clock, const std::atomic<bool>& stop) {

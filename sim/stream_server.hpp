@@ -49,6 +49,10 @@ class TcpEndpoint {
   std::string address_;
 };
 
+// Serves one connected stream descriptor (a pty master, a socket, one end of a
+// socketpair) until stop, the brick dropping the link, or the peer closing it.
+std::string serve_stream(BrickServer& server, int fd, protocol::Clock& clock, const std::atomic<bool>& stop);
+
 // Runs until stop becomes true or the brick drops the link (a fault, or it fell asleep).
 // Returns a line saying why it ended.
 std::string serve_pty(BrickServer& server, const PtyEndpoint& pty, protocol::Clock& clock,

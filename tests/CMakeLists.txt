@@ -31,6 +31,8 @@ nxtloop_test(sim_tests
   sim/emulated_brick_test.cpp
   sim/nxt_motor_test.cpp
   sim/nxtemu_test.cpp
+  sim/rfcomm_emulator_test.cpp
+  sim/robot_config_test.cpp
 )
 target_link_libraries(sim_tests PRIVATE nxtloop_sim)
 target_compile_definitions(sim_tests PRIVATE NXTEMU_BIN="$<TARGET_FILE:nxtemu>")
