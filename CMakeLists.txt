@@ -47,6 +47,7 @@ if(NXTLOOP_FUZZ)
 endif()
 
 find_package(CLI11 REQUIRED)
+add_subdirectory(control)
 add_subdirectory(sim)
 add_subdirectory(daemon)
 

@@ -26,6 +26,18 @@ nxtloop_test(protocol_tests
   protocol/tcp_link_test.cpp
   protocol/usb_link_test.cpp
 )
+nxtloop_test(control_tests
+  control/fuzzy_pd_test.cpp
+  control/laws_test.cpp
+  control/odometry_test.cpp
+)
+target_link_libraries(control_tests PRIVATE nxtloop_control)
+
+# Against fuzzylite 6 (Debian's libfuzzylite-dev, a test-only dependency).
+pkg_check_modules(FUZZYLITE REQUIRED IMPORTED_TARGET fuzzylite)
+nxtloop_test(fuzzylite_tests control/fuzzylite_test.cpp)
+target_link_libraries(fuzzylite_tests PRIVATE nxtloop_control PkgConfig::FUZZYLITE)
+
 nxtloop_test(sim_tests
   sim/brick_server_faults_test.cpp
   sim/emulated_brick_test.cpp
@@ -37,7 +49,7 @@ nxtloop_test(sim_tests
 target_link_libraries(sim_tests PRIVATE nxtloop_sim)
 target_compile_definitions(sim_tests PRIVATE NXTEMU_BIN="$<TARGET_FILE:nxtemu>")
 add_dependencies(sim_tests nxtemu)
-nxtloop_test(daemon_tests daemon/info_command_test.cpp)
+nxtloop_test(daemon_tests daemon/fuzzy_commands_test.cpp daemon/info_command_test.cpp)
 
 # A binary of its own: it replaces the global operator new to count allocations.
 nxtloop_test(protocol_alloc_tests protocol/codec_alloc_test.cpp)
@@ -46,5 +58,12 @@ nxtloop_test(protocol_alloc_tests protocol/codec_alloc_test.cpp)
 find_library(UMOCKDEV_PRELOAD NAMES libumockdev-preload.so.0 libumockdev-preload.so REQUIRED)
 add_executable(sim_usb_tests sim/usb_emulation_test.cpp)
 target_link_libraries(sim_usb_tests PRIVATE nxtloop_sim_usb GTest::gtest_main nxtloop_warnings)
-gtest_discover_tests(sim_usb_tests DISCOVERY_TIMEOUT 30 PROPERTIES TIMEOUT 120
-  ENVIRONMENT "LD_PRELOAD=${UMOCKDEV_PRELOAD};ASAN_OPTIONS=verify_asan_link_order=0:detect_leaks=0")
+set(usb_preload "${UMOCKDEV_PRELOAD}")
+if(NXTLOOP_SANITIZE)
+  # The sanitizer runtime must come first among preloaded libraries.
+  execute_process(COMMAND ${CMAKE_CXX_COMPILER} -print-file-name=libasan.so OUTPUT_VARIABLE asan_runtime
+                  OUTPUT_STRIP_TRAILING_WHITESPACE)
+  set(usb_preload "${asan_runtime}:${UMOCKDEV_PRELOAD}")
+endif()
+# One value, colon-separated: a semicolon would split the property list.
+gtest_discover_tests(sim_usb_tests DISCOVERY_TIMEOUT 30 PROPERTIES TIMEOUT 120 ENVIRONMENT "LD_PRELOAD=${usb_preload}")

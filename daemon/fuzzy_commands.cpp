@@ -1,0 +1,148 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+#include "daemon/fuzzy_commands.hpp"
+
+#include <fmt/format.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
+
+#include <cctype>
+#include <charconv>
+#include <cstdlib>
+#include <fstream>
+
+#include "control/fuzzy_pd_export.hpp"
+
+namespace nxtloop::daemon {
+namespace {
+
+bool parse_number(std::string_view& s, double& out) {
+  while (!s.empty() && std::isspace(static_cast<unsigned char>(s.front()))) s.remove_prefix(1);
+  if (s.empty()) return false;
+  if (s.front() == '+') s.remove_prefix(1);
+  const auto [end, ec] = std::from_chars(s.data(), s.data() + s.size(), out);
+  if (ec != std::errc{}) return false;
+  s.remove_prefix(static_cast<std::size_t>(end - s.data()));
+  return s.empty() || std::isspace(static_cast<unsigned char>(s.front()));
+}
+
+bool exists(const std::string& path) {
+  struct stat st {};
+  return ::stat(path.c_str(), &st) == 0;
+}
+
+}  // namespace
+
+std::string python() {
+  // Debian's interpreter, which has python3-matplotlib, before any other on the PATH.
+  if (const char* env = std::getenv("NXTLOOP_PYTHON")) return env;
+  return exists("/usr/bin/python3") ? "/usr/bin/python3" : "python3";
+}
+
+std::string scripts_dir() {
+  if (const char* env = std::getenv("NXTLOOP_SCRIPTS")) return env;
+  if (exists(NXTLOOP_INSTALLED_SCRIPTS "/plot_surface.py")) return NXTLOOP_INSTALLED_SCRIPTS;
+  return NXTLOOP_SOURCE_SCRIPTS;
+}
+
+int run_fuzzy(const control::FuzzyPdParams& params, control::FuzzyPdMethod method, std::istream& in,
+              std::FILE* out, std::FILE* err) {
+  if (const char* why = params.invalid()) {
+    fmt::print(err, "nxtloop fuzzy: {}\n", why);
+    return 2;
+  }
+  const control::FuzzyPd fpd{params, method};
+  std::string line;
+  for (long number = 1; std::getline(in, line); ++number) {
+    std::string_view rest{line};
+    double e = 0, r = 0;
+    bool ok = parse_number(rest, e) && parse_number(rest, r);
+    while (ok && !rest.empty() && std::isspace(static_cast<unsigned char>(rest.front()))) rest.remove_prefix(1);
+    if (!ok || !rest.empty()) {
+      fmt::print(err, "nxtloop fuzzy: line {}: expected two numbers \"e r\", got \"{}\"\n", number, line);
+      return 2;
+    }
+    fmt::print(out, "{:.17g}\n", fpd(e, r));
+  }
+  return 0;
+}
+
+int run_surface(const control::FuzzyPdParams& params, control::FuzzyPdMethod method, const SurfaceOptions& o,
+                std::FILE* out, std::FILE* err) {
+  if (const char* why = params.invalid()) {
+    fmt::print(err, "nxtloop surface: {}\n", why);
+    return 2;
+  }
+  if (o.points < 2 || o.points > 2001) {
+    fmt::print(err, "nxtloop surface: --points must be 2 to 2001\n");
+    return 2;
+  }
+  if (params.Ge == 0 || params.Gr == 0) {
+    fmt::print(err, "nxtloop surface: Ge and Gr must not be 0 (the grid is in raw e and r)\n");
+    return 2;
+  }
+  std::ofstream csv{o.csv};
+  if (!csv) {
+    fmt::print(err, "nxtloop surface: cannot write {}\n", o.csv);
+    return 1;
+  }
+  const control::FuzzyPd fpd{params, method};
+  csv << "e,r,E,R,u\n";
+  const double e_max = o.span * params.L / std::abs(params.Ge), r_max = o.span * params.L / std::abs(params.Gr);
+  for (int i = 0; i < o.points; ++i) {
+    const double e = -e_max + 2 * e_max * i / (o.points - 1);
+    for (int j = 0; j < o.points; ++j) {
+      const double r = -r_max + 2 * r_max * j / (o.points - 1);
+      csv << fmt::format("{:.17g},{:.17g},{:.17g},{:.17g},{:.17g}\n", e, r, params.Ge * e, params.Gr * r, fpd(e, r));
+    }
+  }
+  csv.close();
+  if (!csv) {
+    fmt::print(err, "nxtloop surface: writing {} failed\n", o.csv);
+    return 1;
+  }
+  fmt::print(out, "wrote {} ({} x {} points)\n", o.csv, o.points, o.points);
+  if (!o.plot.empty()) {
+    const std::string script = scripts_dir() + "/plot_surface.py";
+    const std::string cmd =
+        fmt::format("'{}' '{}' '{}' '{}' --L {:.17g}", python(), script, o.csv, o.plot, params.L);
+    const int status = std::system(cmd.c_str());
+    if (status != 0) {
+      fmt::print(err, "nxtloop surface: plotting failed ({}); is python3-matplotlib installed? (scripts/setup)\n",
+                 WIFEXITED(status) ? WEXITSTATUS(status) : -1);
+      return 1;
+    }
+    fmt::print(out, "wrote {}\n", o.plot);
+  }
+  return 0;
+}
+
+int run_export(const control::FuzzyPdParams& params, const std::string& format, const std::string& out_path,
+               std::FILE* out, std::FILE* err) {
+  if (const char* why = params.invalid()) {
+    fmt::print(err, "nxtloop export: {}\n", why);
+    return 2;
+  }
+  std::string text;
+  if (format == "fll") {
+    text = control::to_fll(params);
+  } else if (format == "fis") {
+    text = control::to_fis(params);
+  } else {
+    fmt::print(err, "nxtloop export: --format must be fll or fis\n");
+    return 2;
+  }
+  if (out_path.empty()) {
+    fmt::print(out, "{}", text);
+    return 0;
+  }
+  std::ofstream f{out_path};
+  f << text;
+  f.close();
+  if (!f) {
+    fmt::print(err, "nxtloop export: cannot write {}\n", out_path);
+    return 1;
+  }
+  return 0;
+}
+
+}  // namespace nxtloop::daemon
