@@ -33,20 +33,32 @@ struct FuzzyPdParams {
 };
 
 // u (before Gu) from the scaled inputs, by the closed form of algorithms.md section 1.
+//
+// The table's nine formulas over the 20 regions are one expression once the inputs are
+// clamped to the square: with e = clamp(E, -L, L) and r = clamp(R, -L, L),
+//
+//   u = H (e + r) / (2 (2L - max(|e|, |r|)))
+//
+// Inside the square (8 triangles) that is the table's H(E+R)/(2(2L - |E|)) or
+// /(2(2L - |R|)), the denominator changing at the diagonals. In a strip, say E > L with
+// |R| <= L, e = L and max(|e|, |r|) = L, so u = H(L + R)/2L; in the corners it gives +-H on
+// the same side and 0 on opposite sides. So the closed form has no branch at all (the clamps
+// compile to min/max instructions), and a NaN passes the clamps and comes out NaN.
 inline double fuzzy_pd_closed_form(double E, double R, double L, double H) noexcept {
+  const double e = std::min(std::max(E, -L), L);
+  const double r = std::min(std::max(R, -L), L);
+  return H * (e + r) / (2.0 * (2.0 * L - std::max(std::abs(e), std::abs(r))));
+}
+
+// The same, region by region as the table of algorithms.md writes it: kept to show the
+// derivation, and tested against the branch-free form above.
+inline double fuzzy_pd_by_region(double E, double R, double L, double H) noexcept {
   if (std::isnan(E) || std::isnan(R)) return std::numeric_limits<double>::quiet_NaN();
   const double aE = std::abs(E), aR = std::abs(R);
-  if (aE <= L && aR <= L) {
-    // Eight triangles: the denominator changes at the diagonals |E| = |R|, not the axes.
-    return H * (E + R) / (2.0 * (2.0 * L - std::max(aE, aR)));
-  }
-  if (aE > L && aR > L) {
-    // Four corners: both saturated the same way give +-H, opposite ways give 0.
-    return (E > 0) == (R > 0) ? std::copysign(H, E) : 0.0;
-  }
-  // Eight strips: one input saturated.
-  if (aE > L) return H * (std::copysign(L, E) + R) / (2.0 * L);
-  return H * (E + std::copysign(L, R)) / (2.0 * L);
+  if (aE <= L && aR <= L) return H * (E + R) / (2.0 * (2.0 * L - std::max(aE, aR)));  // IC1-IC8
+  if (aE > L && aR > L) return (E > 0) == (R > 0) ? std::copysign(H, E) : 0.0;        // IC17-IC20
+  if (aE > L) return H * (std::copysign(L, E) + R) / (2.0 * L);                        // strips in E
+  return H * (E + std::copysign(L, R)) / (2.0 * L);                                    // strips in R
 }
 
 // u (before Gu) from the scaled inputs, by evaluating the four rules.

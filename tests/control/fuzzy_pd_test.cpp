@@ -17,6 +17,7 @@ void expect_agree(double E, double R, double L, double H) {
   const double c = fuzzy_pd_closed_form(E, R, L, H);
   const double r = fuzzy_pd_rules(E, R, L, H);
   ASSERT_NEAR(c, r, 1e-12 * H) << "E=" << E << " R=" << R << " L=" << L;
+  ASSERT_NEAR(c, fuzzy_pd_by_region(E, R, L, H), 1e-12 * H) << "E=" << E << " R=" << R << " L=" << L;
 }
 
 TEST(FuzzyPd, ClosedFormEqualsTheRulesOnAMillionRandomPoints) {
@@ -71,6 +72,9 @@ TEST(FuzzyPd, NanInGivesNanOut) {
   EXPECT_TRUE(std::isnan(fuzzy_pd_closed_form(nan, 1.0, 360, 360)));
   EXPECT_TRUE(std::isnan(fuzzy_pd_closed_form(1.0, nan, 360, 360)));
   EXPECT_TRUE(std::isnan(fuzzy_pd_rules(nan, kInf, 360, 360)));
+  EXPECT_TRUE(std::isnan(fuzzy_pd_closed_form(nan, kInf, 360, 360)));
+  EXPECT_TRUE(std::isnan(fuzzy_pd_closed_form(-kInf, nan, 360, 360)));
+  EXPECT_TRUE(std::isnan(fuzzy_pd_by_region(nan, 0.0, 360, 360)));
   EXPECT_TRUE(std::isnan(FuzzyPd{}(nan, 0.0)));
 }
 
