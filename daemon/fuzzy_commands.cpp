@@ -11,6 +11,7 @@
 #include <fstream>
 
 #include "control/fuzzy_pd_export.hpp"
+#include "daemon/helper_scripts.hpp"
 
 namespace nxtloop::daemon {
 namespace {
@@ -25,24 +26,7 @@ bool parse_number(std::string_view& s, double& out) {
   return s.empty() || std::isspace(static_cast<unsigned char>(s.front()));
 }
 
-bool exists(const std::string& path) {
-  struct stat st {};
-  return ::stat(path.c_str(), &st) == 0;
-}
-
 }  // namespace
-
-std::string python() {
-  // Debian's interpreter, which has python3-matplotlib, before any other on the PATH.
-  if (const char* env = std::getenv("NXTLOOP_PYTHON")) return env;
-  return exists("/usr/bin/python3") ? "/usr/bin/python3" : "python3";
-}
-
-std::string scripts_dir() {
-  if (const char* env = std::getenv("NXTLOOP_SCRIPTS")) return env;
-  if (exists(NXTLOOP_INSTALLED_SCRIPTS "/plot_surface.py")) return NXTLOOP_INSTALLED_SCRIPTS;
-  return NXTLOOP_SOURCE_SCRIPTS;
-}
 
 int run_fuzzy(const control::FuzzyPdParams& params, control::FuzzyPdMethod method, std::istream& in,
               std::FILE* out, std::FILE* err) {
@@ -102,13 +86,10 @@ int run_surface(const control::FuzzyPdParams& params, control::FuzzyPdMethod met
   }
   fmt::print(out, "wrote {} ({} x {} points)\n", o.csv, o.points, o.points);
   if (!o.plot.empty()) {
-    const std::string script = scripts_dir() + "/plot_surface.py";
-    const std::string cmd =
-        fmt::format("'{}' '{}' '{}' '{}' --L {:.17g}", python(), script, o.csv, o.plot, params.L);
-    const int status = std::system(cmd.c_str());
+    const int status = run_script("plot_surface.py", {o.csv, o.plot, "--L", fmt::format("{:.17g}", params.L)});
     if (status != 0) {
       fmt::print(err, "nxtloop surface: plotting failed ({}); is python3-matplotlib installed? (scripts/setup)\n",
-                 WIFEXITED(status) ? WEXITSTATUS(status) : -1);
+                 status);
       return 1;
     }
     fmt::print(out, "wrote {}\n", o.plot);

@@ -29,11 +29,5 @@ int run_surface(const control::FuzzyPdParams& params, control::FuzzyPdMethod met
 int run_export(const control::FuzzyPdParams& params, const std::string& format, const std::string& out_path,
                std::FILE* out, std::FILE* err);
 
-// The folder of the project's helper scripts (plotting): $NXTLOOP_SCRIPTS, else the
-// installed or source location.
-std::string scripts_dir();
-
-// The Python that runs them: $NXTLOOP_PYTHON, else Debian's /usr/bin/python3.
-std::string python();
 
 }  // namespace nxtloop::daemon

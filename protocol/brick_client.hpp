@@ -44,6 +44,12 @@ class BrickClient {
   // Replies received so far (each is a round trip the link paid for).
   std::uint64_t replies_received() const noexcept { return replies_; }
   std::size_t pending() const noexcept { return pending_count_; }
+  // Gives up on every reply still owed (after a failed cycle): their late replies are
+  // recognised and dropped, and the client can be used again at once.
+  void abandon_pending() noexcept {
+    stale_ += pending_count_;
+    pending_count_ = 0;
+  }
 
   template <class Cmd>
   Result<typename Cmd::Reply> call(const Cmd& cmd) {

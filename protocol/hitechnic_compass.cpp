@@ -24,6 +24,25 @@ bool iequals(std::string_view a, std::string_view b) {
 
 }  // namespace
 
+namespace {
+Result<int> parse_heading(const LsData& d) {
+  if (d.data.size != 2) {
+    Error e = make_error(Errc::BadField, "the I2C read returned another byte count than asked");
+    e.opcode = static_cast<std::uint8_t>(Opcode::LsRead);
+    e.expected = 2;
+    e.actual = d.data.size;
+    return e;
+  }
+  const int heading = 2 * d.data.data[0] + d.data.data[1];
+  if (heading > 359) {
+    Error e = make_error(Errc::BadField, "the compass reported a heading over 359 degrees");
+    e.actual = heading;
+    return e;
+  }
+  return heading;
+}
+}  // namespace
+
 HiTechnicCompass::HiTechnicCompass(BrickClient& client, Clock& clock, CompassOptions options)
     : client_(client), clock_(clock), options_(options) {}
 
@@ -125,13 +144,20 @@ Result<void> HiTechnicCompass::request_heading() {
 Result<int> HiTechnicCompass::poll_heading() {
   auto data = poll_read(2);
   if (!data) return data.error();
-  const int heading = 2 * data->data.data[0] + data->data.data[1];
-  if (heading > 359) {
-    Error e = compass_error(Errc::BadField, "the compass reported a heading over 359 degrees");
-    e.actual = heading;
-    return e;
+  return parse_heading(*data);
+}
+
+
+Result<int> HiTechnicCompass::heading_from(const Result<LsData>& first_read) {
+  if (first_read) {
+    polls_ = 1;
+    return parse_heading(*first_read);
   }
-  return heading;
+  if (!first_read.error().is_status(Status::PendingCommunication)) return first_read.error();
+  clock_.sleep_for(options_.poll_interval);
+  auto more = poll_heading();
+  polls_ += 1;
+  return more;
 }
 
 Result<int> HiTechnicCompass::read_heading() {

@@ -58,6 +58,9 @@ class HiTechnicCompass {
   Result<int> read_heading();
   Result<void> request_heading();
   Result<int> poll_heading();
+  // The heading from an LSREAD reply collected in a pipeline; a pending answer (0x20) is
+  // followed up by polling, so the read costs one reply when the bus was done in time.
+  Result<int> heading_from(const Result<LsData>& first_read);
   // Hard-iron calibration: start, turn the robot slowly through at least one and a half
   // turns, then stop, which reports CalibrationFailed if the sensor says so.
   Result<void> start_calibration();
@@ -70,6 +73,7 @@ class HiTechnicCompass {
   // Replies the last completed transaction took to collect (1 when the bus was done in time).
   int polls_of_last_read() const noexcept { return polls_; }
   const CompassOptions& options() const noexcept { return options_; }
+  void set_read_budget(Clock::duration budget) noexcept { options_.read_budget = budget; }
 
  private:
   Result<LsData> poll_read(std::uint8_t expected_count);

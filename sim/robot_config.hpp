@@ -14,10 +14,10 @@ namespace nxtloop::sim {
 
 struct MotorConfig {
   double no_load_rpm_at_9v = 170.0;  // NXT motor, unloaded, at 9 V
-  double time_constant_s = 0.08;     // first-order lag from power to speed
+  double time_constant_s = 0.05;     // first-order lag from power to speed
   double brake_time_constant_s = 0.01;
   double coast_time_constant_s = 0.25;
-  double static_friction_power = 8.0;  // |power| at or below this does not turn a loaded wheel
+  double static_friction_power = 3.0;  // |power| at or below this does not turn a loaded wheel
   double backlash_deg = 1.0;           // gear play between shaft and wheel
   double regulated_full_rpm = 150.0;   // speed at power 100 under speed regulation
 };

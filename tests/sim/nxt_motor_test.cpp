@@ -46,12 +46,15 @@ TEST(NxtMotor, FirstOrderLagReaches63PercentInOneTimeConstant) {
 }
 
 TEST(NxtMotor, LowPowerUnderLoadDoesNotTurnTheWheel) {
-  NxtMotor m{MotorConfig{}, kDt};
-  m.set_output_state(run(5));
+  NxtMotor m{MotorConfig{}, kDt};  // static friction: power 3
+  m.set_output_state(run(3));
   steps(m, 1.0);
   EXPECT_EQ(m.encoder(), 0);
+  m.set_output_state(run(5));
+  steps(m, 1.0);
+  EXPECT_GT(m.encoder(), 10);
   NxtMotor free{MotorConfig{}, kDt};
-  free.set_output_state(run(5));
+  free.set_output_state(run(3));
   steps(free, 1.0, 9000, false);
   EXPECT_GT(free.encoder(), 10);
 }

@@ -1,0 +1,176 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+#include "daemon/run_command.hpp"
+
+#include <fmt/format.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <csignal>
+
+#include "daemon/brick_connection.hpp"
+#include "daemon/helper_scripts.hpp"
+#include "protocol/brick_client.hpp"
+#include "sim/robot_config.hpp"
+#include "sim/sim_clock.hpp"
+
+namespace nxtloop::daemon {
+namespace {
+
+double percentile(std::vector<double> v, double p) {
+  if (v.empty()) return 0.0;
+  std::sort(v.begin(), v.end());
+  const auto i = static_cast<std::size_t>(std::min<double>(v.size() - 1, std::floor(p * (v.size() - 1) + 0.5)));
+  return v[i];
+}
+
+const char* signal_name(int sig) { return sig == SIGINT ? "SIGINT" : sig == SIGTERM ? "SIGTERM" : "a signal"; }
+
+}  // namespace
+
+std::string summarize(const ExperimentConfig& cfg, const std::vector<TelemetryRow>& rows, const RunReport& report) {
+  std::string s;
+  const auto n = rows.size();
+  s += fmt::format("cycles           {} at {} Hz ({:.2f} s)\n", n, cfg.rate_hz, n ? rows.back().t_s + cfg.period_s() : 0.0);
+  if (n == 0) return s;
+  if (cfg.kind == ExperimentKind::Orientation) {
+    const double e0 = rows.front().error_deg;
+    double overshoot = 0;
+    std::optional<std::size_t> last_outside;
+    for (std::size_t i = 0; i < n; ++i) {
+      const double e = rows[i].error_deg;
+      if (std::isnan(e)) continue;
+      overshoot = std::max(overshoot, -std::copysign(1.0, e0) * e);
+      if (std::abs(e) > 2.0) last_outside = i;  // within 2 degrees: |e| <= 2
+    }
+    s += fmt::format("final error      {:.1f} deg (target {:.1f} deg, start error {:.1f} deg)\n", rows.back().error_deg,
+                     rows.back().target_deg, e0);
+    if (!last_outside) {
+      s += "settled (2 deg)  from the start\n";
+    } else if (*last_outside + 1 < n) {
+      s += fmt::format("settled (2 deg)  after {:.2f} s (cycle {})\n", rows[*last_outside + 1].t_s, *last_outside + 1);
+    } else {
+      s += "settled (2 deg)  no\n";
+    }
+    s += fmt::format("overshoot        {:.1f} deg\n", overshoot);
+  } else {
+    double travelled = 0;
+    for (std::size_t i = 1; i < n; ++i) {
+      if (!std::isnan(rows[i].x_m) && !std::isnan(rows[i - 1].x_m)) {
+        travelled += std::hypot(rows[i].x_m - rows[i - 1].x_m, rows[i].y_m - rows[i - 1].y_m);
+      }
+    }
+    const auto& last = rows.back();
+    const auto& goal = cfg.waypoints.back();
+    s += fmt::format("final position   ({:.3f}, {:.3f}) m, {:.1f} cm from the last waypoint ({:.2f}, {:.2f})\n",
+                     last.x_m, last.y_m, 100.0 * std::hypot(goal.x() - last.x_m, goal.y() - last.y_m), goal.x(), goal.y());
+    s += fmt::format("travelled        {:.3f} m\n", travelled);
+  }
+  double replies = 0;
+  std::uint32_t most = 0;
+  for (const auto& r : rows) replies += r.replies, most = std::max(most, r.replies);
+  s += fmt::format("replies/cycle    {:.2f} mean, {} at most\n", replies / static_cast<double>(n), most);
+  s += fmt::format("lateness         p50 {:.3f} ms, p99 {:.3f} ms, max {:.3f} ms; {} late cycles, {} timeouts\n",
+                   percentile(report.lateness_ms, 0.5), percentile(report.lateness_ms, 0.99),
+                   percentile(report.lateness_ms, 1.0), report.late_cycles, report.timeouts);
+  return s;
+}
+
+int run_run(const RunOptions& o, const std::atomic<int>& stop_signal, std::FILE* out, std::FILE* err) {
+  auto bad = [&](const std::string& why) {
+    fmt::print(err, "nxtloop run: {}\n", why);
+    return 2;
+  };
+  auto spec = protocol::parse_brick_spec(o.brick);
+  if (!spec) return bad(spec.error());
+  const bool emulated = std::holds_alternative<protocol::EmulatorSpec>(*spec);
+  const std::string clock_kind = o.clock.empty() ? (emulated ? "sim" : "real") : o.clock;
+  if (clock_kind != "sim" && clock_kind != "real") return bad("--clock is sim or real");
+  if (clock_kind == "sim" && !emulated) return bad("--clock sim needs --brick emu: a real brick runs in real time");
+  if (!(o.experiment.rate_hz > 0 && o.experiment.rate_hz <= 1000)) return bad("--rate must be in (0, 1000] Hz");
+  if (o.experiment.kind == ExperimentKind::Path && o.experiment.waypoints.empty()) return bad("--waypoints is empty");
+  if (o.experiment.max_cycles == 0 && o.experiment.max_duration_s <= 0 && o.experiment.kind == ExperimentKind::Orientation) {
+    return bad("an orientation run needs --iterations or --duration");
+  }
+  if (const char* why = o.experiment.orientation.fuzzy.invalid()) return bad(why);
+  if (const char* why = o.experiment.path.fuzzy.invalid()) return bad(why);
+
+  sim::InProcessBrickOptions emu;
+  emu.seed = o.seed;
+  if (!o.robot_file.empty()) {
+    auto robot = sim::load_robot_config(o.robot_file);
+    if (!robot) return bad(robot.error());
+    emu.robot = std::move(*robot);
+  }
+  emu.robot.compass.initial_heading_deg = o.emu_heading_deg;
+  auto latency = sim::parse_link_latency(o.emu_latency);
+  if (!latency) return bad(latency.error());
+  emu.latency = *latency;
+
+  sim::SimClock sim_clock;
+  protocol::SteadyClock real_clock;
+  protocol::Clock& clock = clock_kind == "sim" ? static_cast<protocol::Clock&>(sim_clock) : real_clock;
+  const std::string brick = protocol::to_string(*spec);
+
+  const bool tty = o.progress && ::isatty(::fileno(err));
+  auto last_print = std::chrono::steady_clock::now() - std::chrono::seconds{1};
+  const bool orientation = o.experiment.kind == ExperimentKind::Orientation;
+  auto writer = TelemetryWriter::open(o.csv, [&, tty](const TelemetryRow& r) {
+    if (!tty) return;
+    const auto now = std::chrono::steady_clock::now();
+    if (now - last_print < std::chrono::milliseconds{100}) return;
+    last_print = now;
+    if (orientation) {
+      fmt::print(err, "\rcycle {:6}  t {:7.2f} s  error {:7.1f} deg  power A {:4.0f} B {:4.0f}   ", r.cycle, r.t_s,
+                 r.error_deg, r.power_a, r.power_b);
+    } else {
+      fmt::print(err, "\rcycle {:6}  t {:7.2f} s  distance {:6.3f} m  power A {:4.0f} B {:4.0f}   ", r.cycle, r.t_s,
+                 r.distance_m, r.power_a, r.power_b);
+    }
+    std::fflush(err);
+  });
+  if (!writer) return bad(writer.error());
+
+  auto connection = connect_brick(*spec, clock, emu);
+  if (!connection) {
+    (*writer)->finish();
+    fmt::print(err, "nxtloop: brick {}: {}\n", brick, connection.error().message());
+    return 1;
+  }
+  protocol::BrickClient client{connection->link(), protocol::ClientOptions{protocol::Milliseconds{o.timeout_ms}}};
+  Experiment experiment{client, clock, o.experiment};
+  const auto report = run_experiment(experiment, clock, **writer, stop_signal);
+  const auto& rows = (*writer)->finish();
+  if (tty) fmt::print(err, "\n");
+
+  fmt::print(out, "{}", summarize(o.experiment, rows, report));
+  if (!o.csv.empty()) fmt::print(out, "csv              {}\n", o.csv);
+  if (!o.plot.empty() && !rows.empty() && !o.csv.empty()) {
+    const int status = run_script("plot_run.py", {o.csv, o.plot});
+    if (status == 0) {
+      fmt::print(out, "plot             {}\n", o.plot);
+    } else {
+      fmt::print(err, "nxtloop: plotting failed ({}): is python3-matplotlib installed? (scripts/setup)\n", status);
+    }
+  } else if (!o.plot.empty() && o.csv.empty()) {
+    fmt::print(err, "nxtloop: --plot needs --csv (the plot is drawn from it)\n");
+  }
+  const std::string stop_note =
+      report.motors_stopped ? "motors stopped" : fmt::format("motors NOT confirmed stopped ({})", report.stop_failure);
+  if (report.signal != 0) {
+    fmt::print(err, "nxtloop: brick {}: stopped by {}; {}\n", brick, signal_name(report.signal), stop_note);
+    return 128 + report.signal;
+  }
+  if (!report.ok) {
+    fmt::print(err, "nxtloop: brick {}: {}; {}\n", brick, report.failure, stop_note);
+    return 1;
+  }
+  if (!report.motors_stopped) {
+    fmt::print(err, "nxtloop: brick {}: {}\n", brick, stop_note);
+    return 1;
+  }
+  return 0;
+}
+
+}  // namespace nxtloop::daemon

@@ -1,0 +1,102 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+#include "daemon/telemetry.hpp"
+
+#include <fmt/format.h>
+
+#include <cerrno>
+#include <cstring>
+
+namespace nxtloop::daemon {
+
+const char* const kTelemetryHeader =
+    "cycle,t_s,heading_deg,target_deg,error_deg,rate,u,power_a,power_b,tacho_a,tacho_b,x_m,y_m,"
+    "theta_deg,target_x_m,target_y_m,distance_m,late_ms,replies";
+
+namespace {
+// Not measured in this experiment: an empty cell.
+std::string cell(double v) { return std::isnan(v) ? std::string{} : fmt::format("{:.6g}", v); }
+}  // namespace
+
+std::string format_row(const TelemetryRow& r) {
+  return fmt::format("{},{:.6f},{},{},{},{},{},{:.3f},{:.3f},{},{},{},{},{},{},{},{},{:.3f},{}", r.cycle, r.t_s,
+                     cell(r.heading_deg), cell(r.target_deg), cell(r.error_deg), cell(r.rate), cell(r.u), r.power_a,
+                     r.power_b, cell(r.tacho_a), cell(r.tacho_b), cell(r.x_m), cell(r.y_m), cell(r.theta_deg),
+                     cell(r.target_x_m), cell(r.target_y_m), cell(r.distance_m), r.late_ms, r.replies);
+}
+
+bool TelemetryRing::try_push(const TelemetryRow& row) noexcept {
+  const auto tail = tail_.load(std::memory_order_relaxed);
+  if (tail - head_.load(std::memory_order_acquire) == kCapacity) return false;
+  rows_[tail % kCapacity] = row;
+  tail_.store(tail + 1, std::memory_order_release);
+  return true;
+}
+
+bool TelemetryRing::try_pop(TelemetryRow& row) noexcept {
+  const auto head = head_.load(std::memory_order_relaxed);
+  if (head == tail_.load(std::memory_order_acquire)) return false;
+  row = rows_[head % kCapacity];
+  head_.store(head + 1, std::memory_order_release);
+  return true;
+}
+
+Result<std::unique_ptr<TelemetryWriter>, std::string> TelemetryWriter::open(const std::string& csv_path,
+                                                                             Progress progress) {
+  std::unique_ptr<TelemetryWriter> w{new TelemetryWriter};
+  if (!csv_path.empty()) {
+    w->csv_ = std::fopen(csv_path.c_str(), "w");
+    if (w->csv_ == nullptr) return fmt::format("cannot write {}: {}", csv_path, std::strerror(errno));
+    std::fprintf(w->csv_, "%s\n", kTelemetryHeader);
+  }
+  w->progress_ = std::move(progress);
+  w->rows_.reserve(1 << 16);
+  w->thread_ = std::thread{[p = w.get()] { p->run(); }};
+  return w;
+}
+
+TelemetryWriter::~TelemetryWriter() { finish(); }
+
+void TelemetryWriter::push(const TelemetryRow& row) noexcept {
+  while (!ring_.try_push(row)) std::this_thread::yield();
+}
+
+void TelemetryWriter::run() {
+  TelemetryRow row;
+  std::size_t since_flush = 0;
+  for (;;) {
+    const bool last = done_.load(std::memory_order_acquire);
+    bool any = false;
+    while (ring_.try_pop(row)) {
+      any = true;
+      rows_.push_back(row);
+      if (csv_) {
+        const auto line = format_row(row);
+        std::fwrite(line.data(), 1, line.size(), csv_);
+        std::fputc('\n', csv_);
+        if (++since_flush >= 256) {
+          std::fflush(csv_);
+          since_flush = 0;
+        }
+      }
+      if (progress_) progress_(row);
+    }
+    if (last) break;
+    if (!any) std::this_thread::sleep_for(std::chrono::milliseconds{2});
+  }
+}
+
+const std::vector<TelemetryRow>& TelemetryWriter::finish() {
+  if (!finished_) {
+    finished_ = true;
+    done_.store(true, std::memory_order_release);
+    if (thread_.joinable()) thread_.join();
+    if (csv_) {
+      std::fflush(csv_);
+      std::fclose(csv_);
+      csv_ = nullptr;
+    }
+  }
+  return rows_;
+}
+
+}  // namespace nxtloop::daemon

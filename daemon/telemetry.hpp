@@ -1,0 +1,93 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+// What each control cycle leaves behind, and the way it leaves: the cycle pushes a fixed-size
+// row into a single-producer single-consumer ring (no heap, no lock, no I/O); a writer
+// thread drains it into the CSV file and a live progress line, and keeps the rows for the
+// summary. Rows reach the disk however the run ends, as long as the process lives.
+#pragma once
+
+#include <array>
+#include <atomic>
+#include <cmath>
+#include <cstdint>
+#include <cstdio>
+#include <functional>
+#include <limits>
+#include <memory>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "protocol/result.hpp"
+
+namespace nxtloop::daemon {
+
+inline constexpr double kNotMeasured = std::numeric_limits<double>::quiet_NaN();
+
+struct TelemetryRow {
+  std::uint64_t cycle = 0;
+  double t_s = 0;
+  double heading_deg = kNotMeasured;
+  double target_deg = kNotMeasured;
+  double error_deg = kNotMeasured;
+  double rate = kNotMeasured;
+  double u = kNotMeasured;
+  double power_a = 0;
+  double power_b = 0;
+  double tacho_a = kNotMeasured;
+  double tacho_b = kNotMeasured;
+  double x_m = kNotMeasured;
+  double y_m = kNotMeasured;
+  double theta_deg = kNotMeasured;
+  double target_x_m = kNotMeasured;
+  double target_y_m = kNotMeasured;
+  double distance_m = kNotMeasured;
+  double late_ms = 0;
+  std::uint32_t replies = 0;
+};
+
+// The CSV header, in the column order of issue 5.
+extern const char* const kTelemetryHeader;
+std::string format_row(const TelemetryRow& row);
+
+// A bounded single-producer single-consumer queue of rows.
+class TelemetryRing {
+ public:
+  static constexpr std::size_t kCapacity = 8192;
+  // False when full; the producer then waits (a row is never dropped).
+  bool try_push(const TelemetryRow& row) noexcept;
+  bool try_pop(TelemetryRow& row) noexcept;
+
+ private:
+  std::array<TelemetryRow, kCapacity> rows_{};
+  alignas(64) std::atomic<std::size_t> head_{0};  // next to pop
+  alignas(64) std::atomic<std::size_t> tail_{0};  // next to push
+};
+
+// Consumes rows on its own thread: CSV (if a path is given), progress, and the kept rows.
+class TelemetryWriter {
+ public:
+  using Progress = std::function<void(const TelemetryRow&)>;
+
+  // Opens the CSV (and writes its header) before the run starts, so that a bad path fails
+  // the run before any motor moves.
+  static Result<std::unique_ptr<TelemetryWriter>, std::string> open(const std::string& csv_path, Progress progress);
+  ~TelemetryWriter();
+
+  // From the control cycle: never blocks unless the writer is a full ring behind.
+  void push(const TelemetryRow& row) noexcept;
+  // Drains everything, flushes and closes the CSV; idempotent. Returns the kept rows.
+  const std::vector<TelemetryRow>& finish();
+
+ private:
+  TelemetryWriter() = default;
+  void run();
+  TelemetryRing ring_;
+  std::FILE* csv_ = nullptr;
+  Progress progress_;
+  std::vector<TelemetryRow> rows_;
+  std::atomic<bool> done_{false};
+  std::thread thread_;
+  bool finished_ = false;
+};
+
+}  // namespace nxtloop::daemon
