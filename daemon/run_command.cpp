@@ -98,6 +98,7 @@ int run_run(const RunOptions& o, const std::atomic<int>& stop_signal, std::FILE*
 
   sim::InProcessBrickOptions emu;
   emu.seed = o.seed;
+  emu.faults = o.emu_faults;
   if (!o.robot_file.empty()) {
     auto robot = sim::load_robot_config(o.robot_file);
     if (!robot) return bad(robot.error());

@@ -8,6 +8,7 @@
 
 #include "daemon/experiment.hpp"
 #include "daemon/run_loop.hpp"
+#include "sim/fault_plan.hpp"
 
 namespace nxtloop::daemon {
 
@@ -23,6 +24,7 @@ struct RunOptions {
   std::string robot_file;
   double emu_heading_deg = 0.0;
   std::uint64_t seed = 1;
+  sim::FaultPlan emu_faults;  // for tests of the failsafe
   bool progress = true;  // a live line on standard error when it is a terminal
 };
 

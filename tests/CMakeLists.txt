@@ -49,7 +49,7 @@ nxtloop_test(sim_tests
 target_link_libraries(sim_tests PRIVATE nxtloop_sim)
 target_compile_definitions(sim_tests PRIVATE NXTEMU_BIN="$<TARGET_FILE:nxtemu>")
 add_dependencies(sim_tests nxtemu)
-nxtloop_test(daemon_tests daemon/fuzzy_commands_test.cpp daemon/info_command_test.cpp)
+nxtloop_test(daemon_tests daemon/fuzzy_commands_test.cpp daemon/info_command_test.cpp daemon/run_test.cpp)
 
 # A binary of its own: it replaces the global operator new to count allocations.
 nxtloop_test(protocol_alloc_tests protocol/codec_alloc_test.cpp)

@@ -1,0 +1,260 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+// Whole experiments on the emulated brick, on the simulated clock: the paper's results,
+// replies per cycle, the failsafe on every way of ending, determinism.
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <csignal>
+#include <fstream>
+#include <sstream>
+
+#include "daemon/run_command.hpp"
+#include "sim/memory_link.hpp"
+#include "sim/sim_clock.hpp"
+
+namespace nxtloop::daemon {
+namespace {
+
+using namespace std::chrono_literals;
+
+std::string temp_csv(const std::string& stem) {
+  return "/tmp/nxtloop-run-" + stem + "-" + std::to_string(::getpid()) + ".csv";
+}
+
+std::vector<std::vector<std::string>> read_csv(const std::string& path) {
+  std::ifstream f{path};
+  std::vector<std::vector<std::string>> rows;
+  std::string line;
+  std::getline(f, line);  // header
+  while (std::getline(f, line)) {
+    std::vector<std::string> cells;
+    std::stringstream ss{line};
+    std::string cell;
+    while (std::getline(ss, cell, ',')) cells.push_back(cell);
+    if (!line.empty() && line.back() == ',') cells.emplace_back();
+    rows.push_back(cells);
+  }
+  return rows;
+}
+
+// Columns of kTelemetryHeader.
+enum Col { kCycle, kT, kHeading, kTarget, kError, kRate, kU, kPowerA, kPowerB, kTachoA, kTachoB, kX, kY, kTheta,
+           kTargetX, kTargetY, kDistance, kLate, kReplies };
+
+struct Ran {
+  int status;
+  std::string out, err;
+  std::vector<std::vector<std::string>> rows;
+};
+
+Ran run(RunOptions o, const std::string& stem) {
+  o.csv = temp_csv(stem);
+  o.progress = false;
+  std::atomic<int> stop{0};
+  std::FILE* out = std::tmpfile();
+  std::FILE* err = std::tmpfile();
+  Ran r;
+  r.status = run_run(o, stop, out, err);
+  auto slurp = [](std::FILE* f) {
+    std::string s;
+    std::rewind(f);
+    char buf[1024];
+    while (std::fgets(buf, sizeof buf, f)) s += buf;
+    std::fclose(f);
+    return s;
+  };
+  r.out = slurp(out), r.err = slurp(err);
+  r.rows = read_csv(o.csv);
+  ::unlink(o.csv.c_str());
+  return r;
+}
+
+RunOptions orientation(double target = 90) {
+  RunOptions o;
+  o.experiment.kind = ExperimentKind::Orientation;
+  o.experiment.target_deg = target;
+  o.experiment.max_cycles = 300;
+  return o;
+}
+
+RunOptions square() {
+  RunOptions o;
+  o.experiment.kind = ExperimentKind::Path;
+  o.experiment.waypoints = {{1, 0}, {1, 1}, {0, 1}, {0, 0}};
+  o.experiment.path.tolerance_m = 0.02;
+  o.experiment.max_cycles = 0;
+  o.experiment.max_duration_s = 60;
+  return o;
+}
+
+TEST(RunOrientation, SettlesWithinTwoDegreesFromNinetyAndStaysThere) {
+  auto r = run(orientation(), "orient");
+  ASSERT_EQ(r.status, 0) << r.err;
+  ASSERT_EQ(r.rows.size(), 300u);
+  EXPECT_EQ(std::stod(r.rows[0][kError]), 90.0);
+  for (std::size_t i = 100; i < r.rows.size(); ++i) {
+    EXPECT_LE(std::abs(std::stod(r.rows[i][kError])), 2.0) << "cycle " << i;
+  }
+  EXPECT_NE(r.out.find("settled (2 deg)  after"), std::string::npos) << r.out;
+}
+
+TEST(RunOrientation, CostsOneReplyACycle) {
+  auto r = run(orientation(), "orient-replies");
+  ASSERT_EQ(r.status, 0) << r.err;
+  for (std::size_t i = 10; i < r.rows.size(); ++i) EXPECT_EQ(r.rows[i][kReplies], "1") << "cycle " << i;
+}
+
+TEST(RunPath, ASquareEndsWithinThreeCentimetresOfTheLastWaypoint) {
+  auto r = run(square(), "square");
+  ASSERT_EQ(r.status, 0) << r.err;
+  const auto& last = r.rows.back();
+  EXPECT_LT(std::hypot(std::stod(last[kX]), std::stod(last[kY])), 0.03);
+  EXPECT_EQ(last[kPowerA], "0.000");
+  EXPECT_EQ(last[kPowerB], "0.000");
+  // Odometry as the heading source: two replies a cycle, the two motors' counters.
+  for (const auto& row : r.rows) EXPECT_EQ(row[kReplies], "2");
+}
+
+TEST(RunPath, TheCompassAsHeadingSourceCostsAThirdReply) {
+  auto o = square();
+  o.experiment.heading_source = HeadingSource::Fused;
+  auto r = run(o, "fused");
+  ASSERT_EQ(r.status, 0) << r.err;
+  std::size_t three = 0;
+  for (std::size_t i = 10; i < r.rows.size(); ++i) {
+    EXPECT_GE(std::stoi(r.rows[i][kReplies]), 3);
+    three += r.rows[i][kReplies] == "3";
+  }
+  EXPECT_GT(three, (r.rows.size() - 10) * 9 / 10);
+  EXPECT_LT(std::hypot(std::stod(r.rows.back()[kX]), std::stod(r.rows.back()[kY])), 0.03);
+}
+
+TEST(RunFailsafe, ADroppedLinkEndsCleanlyWithTheCsvCompleteUpToIt) {
+  auto o = orientation();
+  o.emu_faults.drop_after_telegrams = 200;  // set-up takes some, then ~4 a cycle
+  o.timeout_ms = 200;
+  auto r = run(o, "drop");
+  EXPECT_EQ(r.status, 1);
+  EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+  EXPECT_EQ(r.err.rfind("nxtloop: brick emu: ", 0), 0u) << r.err;
+  ASSERT_GT(r.rows.size(), 10u);
+  EXPECT_LT(r.rows.size(), 300u);
+  for (std::size_t i = 0; i < r.rows.size(); ++i) EXPECT_EQ(std::stoul(r.rows[i][kCycle]), i);
+}
+
+TEST(RunFailsafe, GarbageRepliesEndCleanly) {
+  auto o = orientation();
+  o.emu_faults.corrupt_rate = 0.3;
+  auto r = run(o, "garbage");
+  EXPECT_EQ(r.status, 1);
+  EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+  EXPECT_EQ(r.err.rfind("nxtloop: brick emu: ", 0), 0u) << r.err;
+}
+
+TEST(RunDeterminism, TheSameSeedGivesTheSameCsv) {
+  auto a = run(orientation(), "seed-a");
+  auto b = run(orientation(), "seed-b");
+  ASSERT_EQ(a.status, 0);
+  EXPECT_EQ(a.rows, b.rows);
+  auto o = orientation();
+  o.seed = 2;
+  EXPECT_NE(run(o, "seed-c").rows, a.rows);
+}
+
+TEST(RunOptions, BadOptionsExitTwo) {
+  auto o = orientation();
+  o.brick = "serial:/dev/ttyS0";
+  EXPECT_EQ(run(o, "bad1").status, 2);
+  o = orientation();
+  o.brick = "tcp:127.0.0.1:1";
+  o.clock = "sim";
+  EXPECT_EQ(run(o, "bad2").status, 2);
+  o = orientation();
+  o.experiment.rate_hz = 0;
+  EXPECT_EQ(run(o, "bad3").status, 2);
+}
+
+// The failsafe seen from the brick: each way out leaves its motors at power 0, braked.
+struct Rig {
+  explicit Rig(sim::FaultPlan faults = {}, protocol::Milliseconds timeout = protocol::Milliseconds{1000})
+      : emu([&] {
+          sim::InProcessBrickOptions o;
+          o.faults = faults;
+          return o;
+        }(), clock),
+        client(emu.link(), protocol::ClientOptions{timeout}) {}
+  sim::SimClock clock;
+  sim::InProcessBrick emu;
+  protocol::BrickClient client;
+
+  void expect_stopped() {
+    clock.advance(500ms);
+    emu.server().advance_to(clock.now());
+    for (std::uint8_t p = 0; p < 3; ++p) {
+      const auto s = emu.brick().motor(p).output_state(p);
+      EXPECT_EQ(s.power, 0) << "port " << int(p);
+      EXPECT_TRUE(s.mode & protocol::output_mode::kBrake) << "port " << int(p);
+      EXPECT_NEAR(emu.brick().motor(p).speed_deg_s(), 0.0, 1.0) << "port " << int(p);
+    }
+  }
+};
+
+RunReport run_rig(Rig& rig, ExperimentConfig cfg, std::atomic<int>& stop, int stop_after_rows = -1) {
+  Experiment e{rig.client, rig.clock, cfg};
+  std::atomic<int> rows{0};
+  auto writer = TelemetryWriter::open("", [&](const TelemetryRow&) {
+    if (++rows == stop_after_rows) stop = SIGINT;
+  });
+  auto report = run_experiment(e, rig.clock, **writer, stop);
+  (*writer)->finish();
+  return report;
+}
+
+TEST(RunFailsafe, TheEndOfARunStopsTheMotors) {
+  Rig rig;
+  ExperimentConfig cfg;
+  cfg.max_cycles = 20;  // mid-turn, motors at full power
+  std::atomic<int> stop{0};
+  const auto report = run_rig(rig, cfg, stop);
+  EXPECT_TRUE(report.ok);
+  EXPECT_TRUE(report.motors_stopped);
+  rig.expect_stopped();
+}
+
+TEST(RunFailsafe, ASignalStopsTheMotors) {
+  Rig rig;
+  ExperimentConfig cfg;
+  cfg.max_cycles = 0;
+  cfg.max_duration_s = 3600;
+  std::atomic<int> stop{0};
+  const auto report = run_rig(rig, cfg, stop, 5);
+  EXPECT_EQ(report.signal, SIGINT);
+  EXPECT_TRUE(report.motors_stopped);
+  rig.expect_stopped();
+}
+
+TEST(RunFailsafe, RepeatedTimeoutsStopTheMotors) {
+  sim::FaultPlan f;
+  f.delay_spike_rate = 1.0;
+  f.delay_spike_ms = 100;
+  Rig rig{f, protocol::Milliseconds{20}};
+  ExperimentConfig cfg;
+  std::atomic<int> stop{0};
+  const auto report = run_rig(rig, cfg, stop);
+  EXPECT_FALSE(report.ok);
+  rig.expect_stopped();  // the command arrived; only its reply was late
+}
+
+TEST(RunFailsafe, AGarbledReplyStopsTheMotors) {
+  sim::FaultPlan f;
+  f.corrupt_rate = 0.2;
+  Rig rig{f};
+  ExperimentConfig cfg;
+  std::atomic<int> stop{0};
+  const auto report = run_rig(rig, cfg, stop);
+  EXPECT_FALSE(report.ok);
+  rig.expect_stopped();
+}
+
+}  // namespace
+}  // namespace nxtloop::daemon
