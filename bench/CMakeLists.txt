@@ -2,5 +2,5 @@
 # One Google Benchmark binary for the whole project: build/bench/nxtloop_bench.
 find_package(benchmark REQUIRED)
 pkg_check_modules(FUZZYLITE REQUIRED IMPORTED_TARGET fuzzylite)
-add_executable(nxtloop_bench control_bench.cpp protocol_bench.cpp sim_bench.cpp)
-target_link_libraries(nxtloop_bench PRIVATE nxtloop_control nxtloop_protocol nxtloop_sim PkgConfig::FUZZYLITE benchmark::benchmark_main nxtloop_warnings)
+add_executable(nxtloop_bench control_bench.cpp protocol_bench.cpp run_bench.cpp sim_bench.cpp)
+target_link_libraries(nxtloop_bench PRIVATE nxtloop_daemon nxtloop_control nxtloop_protocol nxtloop_sim PkgConfig::FUZZYLITE benchmark::benchmark_main nxtloop_warnings)

@@ -44,8 +44,10 @@ Result<void> Experiment::set_up() {
     auto h0 = compass_.read_heading();
     if (!h0) return h0.error();
     frame_ = control::CompassFrame{static_cast<double>(*h0), 0.0};
-    // From now on a cycle must not poll past its own period.
-    compass_.set_read_budget(std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(config_.period_s())));
+    // From now on a cycle polls the compass for at most a period (20 ms at the least, four
+    // times what the bus needs): a reading taken late beats a cycle that fails.
+    compass_.set_read_budget(std::chrono::duration_cast<Clock::duration>(
+        std::chrono::duration<double>(std::max(config_.period_s(), 0.02))));
     if (auto r = compass_.request_heading(); !r) return r.error();
   }
   return {};

@@ -67,10 +67,13 @@ std::string summarize(const ExperimentConfig& cfg, const std::vector<TelemetryRo
                      last.x_m, last.y_m, 100.0 * std::hypot(goal.x() - last.x_m, goal.y() - last.y_m), goal.x(), goal.y());
     s += fmt::format("travelled        {:.3f} m\n", travelled);
   }
-  double replies = 0;
+  double replies = 0, busy = 0;
   std::uint32_t most = 0;
-  for (const auto& r : rows) replies += r.replies, most = std::max(most, r.replies);
+  for (const auto& r : rows) replies += r.replies, most = std::max(most, r.replies), busy += r.busy_ms;
+  busy /= static_cast<double>(n);
   s += fmt::format("replies/cycle    {:.2f} mean, {} at most\n", replies / static_cast<double>(n), most);
+  s += fmt::format("cycle busy       {:.2f} ms mean: this link allows about {:.0f} Hz\n", busy,
+                   busy > 0 ? 1000.0 / busy : 0.0);
   s += fmt::format("lateness         p50 {:.3f} ms, p99 {:.3f} ms, max {:.3f} ms; {} late cycles, {} timeouts\n",
                    percentile(report.lateness_ms, 0.5), percentile(report.lateness_ms, 0.99),
                    percentile(report.lateness_ms, 1.0), report.late_cycles, report.timeouts);

@@ -41,6 +41,7 @@ RunReport run_experiment(Experiment& experiment, Clock& clock, TelemetryWriter& 
         row.t_s = std::chrono::duration<double>(deadline - start).count();
         row.late_ms = late_ms;
         auto r = experiment.cycle(k, row);
+        row.busy_ms = std::chrono::duration<double, std::milli>(clock.now() - woke).count();
         ++report.cycles;
         report.lateness_ms.push_back(late_ms);
         if (late_ms > 100.0 * cfg.period_s()) ++report.late_cycles;  // ms vs 10 % of the period

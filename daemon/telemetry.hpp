@@ -43,6 +43,7 @@ struct TelemetryRow {
   double distance_m = kNotMeasured;
   double late_ms = 0;
   std::uint32_t replies = 0;
+  double busy_ms = 0;  // how long the cycle's reads and writes took: 1000 / busy_ms is the rate the link allows
 };
 
 // The CSV header, in the column order of issue 5.

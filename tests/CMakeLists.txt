@@ -67,3 +67,8 @@ if(NXTLOOP_SANITIZE)
 endif()
 # One value, colon-separated: a semicolon would split the property list.
 gtest_discover_tests(sim_usb_tests DISCOVERY_TIMEOUT 30 PROPERTIES TIMEOUT 120 ENVIRONMENT "LD_PRELOAD=${usb_preload}")
+
+# A binary of its own: it replaces the global operator new to count a cycle's allocations.
+nxtloop_test(daemon_alloc_tests daemon/cycle_alloc_test.cpp)
+# Its operator new/delete pair malloc and free on purpose.
+target_compile_options(daemon_alloc_tests PRIVATE -Wno-mismatched-new-delete)

@@ -39,7 +39,7 @@ std::vector<std::vector<std::string>> read_csv(const std::string& path) {
 
 // Columns of kTelemetryHeader.
 enum Col { kCycle, kT, kHeading, kTarget, kError, kRate, kU, kPowerA, kPowerB, kTachoA, kTachoB, kX, kY, kTheta,
-           kTargetX, kTargetY, kDistance, kLate, kReplies };
+           kTargetX, kTargetY, kDistance, kLate, kReplies, kBusy };
 
 struct Ran {
   int status;
