@@ -50,6 +50,18 @@ EmulatedBrick::EmulatedBrick(RobotConfig config, std::uint64_t seed)
   compass_.sample(true_heading_deg(), config_.compass.noise_deg, rng_);
 }
 
+std::array<std::uint8_t, 6> EmulatedBrick::bluetooth_address() const noexcept {
+  const auto tail = address_tail(config_.name);
+  return {0x00, 0x16, 0x53, tail[0], tail[1], tail[2]};
+}
+
+std::string EmulatedBrick::usb_serial() const {
+  std::string s;
+  static constexpr char kHex[] = "0123456789ABCDEF";
+  for (auto b : bluetooth_address()) s += {kHex[b >> 4], kHex[b & 15]};
+  return s;
+}
+
 double EmulatedBrick::true_heading_deg() const noexcept {
   // The compass turns clockwise, the odometry frame counter-clockwise (algorithms.md C10).
   double h = config_.compass.initial_heading_deg - (pose_.theta_rad * kDegPerRad - config_.theta_deg);
@@ -254,8 +266,8 @@ ReplyTelegram EmulatedBrick::handle(const Cmd& cmd) {
   } else if constexpr (std::is_same_v<Cmd, GetDeviceInfo>) {
     DeviceInfo d;
     d.name = FixedString<15>::from(config_.name);
-    const auto tail = address_tail(config_.name);
-    d.bluetooth_address = {0x00, 0x16, 0x53, tail[0], tail[1], tail[2], 0x00};
+    const auto a = bluetooth_address();
+    d.bluetooth_address = {a[0], a[1], a[2], a[3], a[4], a[5], 0x00};
     d.free_flash = config_.free_flash;
     return make_reply<Cmd>(d);
   } else {

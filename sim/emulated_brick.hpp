@@ -56,6 +56,9 @@ class EmulatedBrick {
   void set_pose(const Pose& p) noexcept { pose_ = p; }
   const NxtMotor& motor(std::uint8_t port) const { return motors_.at(port); }
   double true_heading_deg() const noexcept;  // the compass frame: clockwise from north
+  // 00:16:53 and three bytes from the name; in hex it is also the brick's USB serial number.
+  std::array<std::uint8_t, 6> bluetooth_address() const noexcept;
+  std::string usb_serial() const;
   double seconds() const noexcept { return static_cast<double>(elapsed_ns_) * 1e-9; }
   double battery_mv() const noexcept { return battery_mv_; }
   void set_battery_mv(double mv) noexcept { battery_mv_ = mv; }

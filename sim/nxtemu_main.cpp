@@ -13,6 +13,18 @@
 #include "protocol/logging.hpp"
 #include "sim/brick_server.hpp"
 #include "sim/stream_server.hpp"
+#include "sim/usb_nxt_bus.hpp"
+
+#include <spawn.h>
+#include <sys/wait.h>
+
+#include <chrono>
+#include <cstring>
+#include <memory>
+#include <thread>
+#include <vector>
+
+extern char** environ;
 
 namespace {
 std::atomic<bool> g_stop{false};
@@ -29,10 +41,21 @@ int main(int argc, char** argv) {
   std::uint64_t seed = 1;
   sim::FaultPlan faults;
   std::string delay_spike;
+  bool usb = false;
+  unsigned usb_count = 1;
+  std::vector<std::string> command;
   auto* pty = app.add_option("--pty", pty_path, "Create a pseudo-terminal and a symlink PATH to it");
   auto* tcp = app.add_option("--tcp", tcp_address,
                              "Listen on [HOST:]PORT (HOST defaults to 127.0.0.1; PORT 0 picks a free one)");
+  auto* usb_flag = app.add_flag("--usb", usb,
+                                "Put the brick on an emulated USB bus (umockdev) and run COMMAND on it: "
+                                "nxtemu --usb [options] -- COMMAND [ARGS...]; exits with COMMAND's status");
+  app.add_option("--usb-count", usb_count, "With --usb: this many bricks on the bus (distinct names and serials)")
+      ->check(CLI::Range(1u, 16u))
+      ->capture_default_str();
+  app.add_option("command", command, "With --usb: the program to run, after --");
   pty->excludes(tcp);
+  usb_flag->excludes(pty)->excludes(tcp);
   app.add_option("--latency", latency_text, "none, usb, bt, or REPLY_MS[:GAP_MS]")->capture_default_str();
   app.add_option("--robot", robot_file, "A robot file (TOML) with the robot's parameters");
   app.add_option("--heading", heading, "Initial compass heading in degrees")->check(CLI::Range(0.0, 360.0));
@@ -56,7 +79,11 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "nxtemu: %s\n", why.c_str());
     return 2;
   };
-  if (pty_path.empty() && tcp_address.empty()) return fail("say where to serve: --pty PATH or --tcp [HOST:]PORT");
+  if (pty_path.empty() && tcp_address.empty() && !usb) {
+    return fail("say where to serve: --pty PATH, --tcp [HOST:]PORT, or --usb -- COMMAND");
+  }
+  if (usb && command.empty()) return fail("--usb needs a command: nxtemu --usb [options] -- COMMAND [ARGS...]");
+  if (!usb && !command.empty()) return fail("a command runs only with --usb");
   const auto level = logging::parse_level(log_level);
   if (!level) return fail("--log-level: expected trace, debug, info, warn, error or off");
   logging::set_level(*level);
@@ -89,6 +116,55 @@ int main(int argc, char** argv) {
   ::signal(SIGPIPE, SIG_IGN);
 
   protocol::SteadyClock clock;
+  if (usb) {
+    auto bus = sim::UsbNxtBus::create_for_children();
+    if (!bus) return fail(bus.error());
+    std::vector<std::unique_ptr<sim::EmulatedBrick>> bricks;
+    std::vector<std::unique_ptr<sim::BrickServer>> servers;
+    std::string serials;
+    for (unsigned i = 0; i < usb_count; ++i) {
+      sim::RobotConfig r = robot;
+      if (usb_count > 1) r.name = fmt::format("{}-{}", robot.name.substr(0, 12), i + 1);
+      bricks.push_back(std::make_unique<sim::EmulatedBrick>(r, seed + i));
+      servers.push_back(std::make_unique<sim::BrickServer>(*bricks.back(), *latency, faults, seed + i,
+                                                           "usb:" + bricks.back()->usb_serial()));
+      if (auto plugged = (*bus)->plug(*servers.back(), clock, bricks.back()->usb_serial()); !plugged) {
+        return fail(plugged.error());
+      }
+      serials += (i ? "," : "") + bricks.back()->usb_serial();
+    }
+    // The child's environment: ours, with umockdev's preload and the testbed.
+    std::vector<std::string> env;
+    const auto extra = (*bus)->child_environment();
+    for (char** e = environ; *e != nullptr; ++e) {
+      const std::string v{*e};
+      if (v.rfind("LD_PRELOAD=", 0) != 0 && v.rfind("UMOCKDEV_DIR=", 0) != 0) env.push_back(v);
+    }
+    env.insert(env.end(), extra.begin(), extra.end());
+    std::vector<char*> envp, argvp;
+    for (auto& v : env) envp.push_back(v.data());
+    envp.push_back(nullptr);
+    for (auto& a : command) argvp.push_back(a.data());
+    argvp.push_back(nullptr);
+    std::fprintf(stderr, "ready usb %s\n", serials.c_str());
+    pid_t child = -1;
+    if (const int rc = ::posix_spawnp(&child, argvp[0], nullptr, nullptr, argvp.data(), envp.data()); rc != 0) {
+      std::fprintf(stderr, "nxtemu: cannot run %s: %s\n", argvp[0], std::strerror(rc));
+      return 127;
+    }
+    int status = 0;
+    bool forwarded = false;
+    for (;;) {
+      const pid_t r = ::waitpid(child, &status, WNOHANG);
+      if (r == child) break;
+      if (g_stop && !forwarded) {
+        ::kill(child, SIGTERM);  // our own child, by its PID
+        forwarded = true;
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds{10});
+    }
+    return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+  }
   sim::EmulatedBrick brick{robot, seed};
   std::string reason;
   if (!pty_path.empty()) {

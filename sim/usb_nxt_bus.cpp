@@ -6,6 +6,8 @@
 #include <linux/usbdevice_fs.h>
 #include <umockdev.h>
 
+#include <unistd.h>
+
 #include <cerrno>
 #include <cstddef>
 #include <cstdlib>
@@ -290,6 +292,35 @@ Result<std::unique_ptr<UsbNxtBus>, std::string> UsbNxtBus::create() {
   bus->impl_->testbed = umockdev_testbed_new();
   if (bus->impl_->testbed == nullptr) return std::string{"umockdev could not create a testbed"};
   return bus;
+}
+
+std::string umockdev_preload_path() {
+  for (const char* dir : {NXTLOOP_UMOCKDEV_PRELOAD_DIR, "/usr/lib/x86_64-linux-gnu", "/usr/lib64", "/usr/lib",
+                          "/usr/local/lib"}) {
+    const std::string path = std::string{dir} + "/libumockdev-preload.so.0";
+    if (::access(path.c_str(), R_OK) == 0) return path;
+  }
+  return {};
+}
+
+Result<std::unique_ptr<UsbNxtBus>, std::string> UsbNxtBus::create_for_children() {
+  if (umockdev_preload_path().empty()) {
+    return std::string{"umockdev's preload library (libumockdev-preload.so.0) is not installed: "
+                       "apt-get install umockdev (or run scripts/setup)"};
+  }
+  std::unique_ptr<UsbNxtBus> bus{new UsbNxtBus};
+  bus->impl_->testbed = umockdev_testbed_new();
+  if (bus->impl_->testbed == nullptr) return std::string{"umockdev could not create a testbed"};
+  return bus;
+}
+
+std::vector<std::string> UsbNxtBus::child_environment() const {
+  std::string preload = umockdev_preload_path();
+  if (const char* old = std::getenv("LD_PRELOAD"); old != nullptr && *old != '\0') preload += std::string{":"} + old;
+  gchar* root = umockdev_testbed_get_root_dir(impl_->testbed);
+  std::vector<std::string> env{"LD_PRELOAD=" + preload, std::string{"UMOCKDEV_DIR="} + root};
+  g_free(root);
+  return env;
 }
 
 Result<void, std::string> UsbNxtBus::plug(BrickServer& server, protocol::Clock& clock, const std::string& serial) {

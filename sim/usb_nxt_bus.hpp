@@ -9,6 +9,7 @@
 
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "protocol/clock.hpp"
 #include "protocol/result.hpp"
@@ -18,8 +19,16 @@ namespace nxtloop::sim {
 
 class UsbNxtBus {
  public:
-  // Fails with a message naming the package when umockdev's preload is not active.
+  // For clients in this process: fails with a message naming the package when umockdev's
+  // preload is not active here.
   static Result<std::unique_ptr<UsbNxtBus>, std::string> create();
+  // For clients in child processes started with `child_environment()`: this process needs
+  // no preload, but the library must be installed.
+  static Result<std::unique_ptr<UsbNxtBus>, std::string> create_for_children();
+
+  // The variables a child needs to see the bus: LD_PRELOAD (umockdev's preload first) and
+  // UMOCKDEV_DIR (the testbed), as NAME=VALUE.
+  std::vector<std::string> child_environment() const;
   ~UsbNxtBus();
   UsbNxtBus(const UsbNxtBus&) = delete;
   UsbNxtBus& operator=(const UsbNxtBus&) = delete;
@@ -45,5 +54,8 @@ class UsbNxtBus {
 // bulk endpoints): 0694:0002, configuration 1, interface 0 (vendor class), 0x01 OUT and
 // 0x82 IN, 64-byte packets; strings 1 "LEGO", 2 "NXT", 3 the serial number.
 std::string nxt_usb_descriptors_hex();
+
+// Where umockdev's preload library is, or empty when it is not installed.
+std::string umockdev_preload_path();
 
 }  // namespace nxtloop::sim

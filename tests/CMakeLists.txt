@@ -72,3 +72,13 @@ gtest_discover_tests(sim_usb_tests DISCOVERY_TIMEOUT 30 PROPERTIES TIMEOUT 120 E
 nxtloop_test(daemon_alloc_tests daemon/cycle_alloc_test.cpp)
 # Its operator new/delete pair malloc and free on purpose.
 target_compile_options(daemon_alloc_tests PRIVATE -Wno-mismatched-new-delete)
+
+# nxtemu --usb -- COMMAND: clients in their own processes.
+add_executable(sim_usb_nxtemu_tests sim/usb_nxtemu_test.cpp)
+target_link_libraries(sim_usb_nxtemu_tests PRIVATE nxtloop_test_support nxtloop_sim GTest::gtest_main nxtloop_warnings)
+target_compile_definitions(sim_usb_nxtemu_tests PRIVATE NXTEMU_BIN="$<TARGET_FILE:nxtemu>"
+  NXTLOOP_BIN="$<TARGET_FILE:nxtloop>" PYUSB_SCRIPT="${CMAKE_CURRENT_SOURCE_DIR}/scripts/pyusb_nxt.py")
+add_dependencies(sim_usb_nxtemu_tests nxtemu nxtloop)
+# Under the sanitizers the child programs start with umockdev preloaded ahead of ASan.
+gtest_discover_tests(sim_usb_nxtemu_tests DISCOVERY_TIMEOUT 30 PROPERTIES TIMEOUT 120
+  ENVIRONMENT "ASAN_OPTIONS=verify_asan_link_order=0:detect_leaks=0")
