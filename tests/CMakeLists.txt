@@ -53,6 +53,7 @@ nxtloop_test(daemon_tests daemon/fuzzy_commands_test.cpp daemon/info_command_tes
 
 # A binary of its own: it replaces the global operator new to count allocations.
 nxtloop_test(protocol_alloc_tests protocol/codec_alloc_test.cpp)
+target_compile_options(protocol_alloc_tests PRIVATE -Wno-mismatched-new-delete)
 
 # The libusb link against emulated bricks on a umockdev bus: needs umockdev's preload.
 find_library(UMOCKDEV_PRELOAD NAMES libumockdev-preload.so.0 libumockdev-preload.so REQUIRED)

@@ -3,28 +3,10 @@
 // cycle's thread (the telemetry writer's thread may allocate; it is not the cycle).
 #include <gtest/gtest.h>
 
-#include <cstdlib>
-#include <new>
-
 #include "daemon/experiment.hpp"
 #include "sim/memory_link.hpp"
 #include "sim/sim_clock.hpp"
-
-namespace {
-thread_local bool t_counting = false;
-thread_local long t_allocations = 0;
-}  // namespace
-
-void* operator new(std::size_t size) {
-  if (t_counting) ++t_allocations;
-  if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
-  throw std::bad_alloc{};
-}
-void* operator new[](std::size_t size) { return operator new(size); }
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete[](void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
+#include "tests/support/counting_new.hpp"
 
 namespace nxtloop::daemon {
 namespace {
@@ -37,24 +19,18 @@ long allocations_in_cycles(ExperimentConfig cfg, int cycles) {
   EXPECT_TRUE(e.set_up().ok());
   TelemetryRow row;
   const auto period = std::chrono::milliseconds{10};
-  t_allocations = 0;
-  t_counting = true;
-  for (int k = 0; k < cycles; ++k) {
-    clock.sleep_until(clock.now() + period);
-    const auto r = e.cycle(static_cast<std::uint64_t>(k), row);
-    if (!r) break;
-  }
-  t_counting = false;
-  return t_allocations;
+  return testing::allocations_in([&] {
+    for (int k = 0; k < cycles; ++k) {
+      clock.sleep_until(clock.now() + period);
+      if (!e.cycle(static_cast<std::uint64_t>(k), row)) break;
+    }
+  });
 }
 
 TEST(CycleAllocations, CountingWorks) {
-  t_allocations = 0;
-  t_counting = true;
-  void* p = ::operator new(8);
-  t_counting = false;
+  void* p = nullptr;
+  EXPECT_EQ(testing::allocations_in([&] { p = ::operator new(8); }), 1);
   ::operator delete(p);
-  EXPECT_EQ(t_allocations, 1);
 }
 
 TEST(CycleAllocations, AnOrientationCycleAllocatesNothing) {
