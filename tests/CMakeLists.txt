@@ -83,3 +83,9 @@ add_dependencies(sim_usb_nxtemu_tests nxtemu nxtloop)
 # Under the sanitizers the child programs start with umockdev preloaded ahead of ASan.
 gtest_discover_tests(sim_usb_nxtemu_tests DISCOVERY_TIMEOUT 30 PROPERTIES TIMEOUT 120
   ENVIRONMENT "ASAN_OPTIONS=verify_asan_link_order=0:detect_leaks=0")
+
+# The classroom service over loopback HTTP.
+find_package(nlohmann_json REQUIRED)
+pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
+nxtloop_test(classroom_tests daemon/classroom_test.cpp)
+target_link_libraries(classroom_tests PRIVATE nlohmann_json::nlohmann_json PkgConfig::HTTPLIB)

@@ -1,0 +1,210 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+#include "daemon/classroom_config.hpp"
+
+#include <fmt/format.h>
+
+#include <toml++/toml.h>
+
+#include <fstream>
+#include <set>
+#include <sstream>
+
+#include "protocol/brick_spec.hpp"
+#include "sim/link_latency.hpp"
+
+namespace nxtloop::daemon {
+namespace {
+
+class Checker {
+ public:
+  explicit Checker(std::string path) : path_(std::move(path)) {}
+  bool failed() const { return !error_.empty(); }
+  const std::string& error() const { return error_; }
+
+  void fail(const toml::node& at, const std::string& message) {
+    if (error_.empty()) error_ = fmt::format("{}:{}: {}", path_, at.source().begin.line, message);
+  }
+  void only(const toml::table& t, std::initializer_list<std::string_view> keys, std::string_view where) {
+    const std::set<std::string_view> allowed(keys);
+    for (const auto& [k, v] : t) {
+      if (!allowed.contains(k.str())) fail(v, fmt::format("unknown key '{}' in {}", k.str(), where));
+    }
+  }
+  void number(const toml::table& t, std::string_view key, double& out, double lo, double hi) {
+    const toml::node* n = t.get(key);
+    if (n == nullptr) return;
+    if (!n->is_integer() && !n->is_floating_point()) return fail(*n, fmt::format("{} must be a number", key));
+    const double v = *n->value<double>();
+    if (!(v >= lo && v <= hi)) return fail(*n, fmt::format("{} must be in [{}, {}], not {}", key, lo, hi, v));
+    out = v;
+  }
+  void string(const toml::table& t, std::string_view key, std::string& out) {
+    const toml::node* n = t.get(key);
+    if (n == nullptr) return;
+    if (!n->is_string()) return fail(*n, fmt::format("{} must be a string", key));
+    out = *n->value<std::string>();
+  }
+  const std::string& path() const { return path_; }
+
+ private:
+  std::string path_;
+  std::string error_;
+};
+
+bool split_listen(const std::string& listen, std::string& host, int& port) {
+  const auto colon = listen.rfind(':');
+  if (colon == std::string::npos || colon == 0) return false;
+  host = listen.substr(0, colon);
+  if (host.size() > 2 && host.front() == '[' && host.back() == ']') host = host.substr(1, host.size() - 2);
+  try {
+    std::size_t used = 0;
+    port = std::stoi(listen.substr(colon + 1), &used);
+    return used == listen.size() - colon - 1 && port >= 0 && port < 65536;  // 0: any free port
+  } catch (...) {
+    return false;
+  }
+}
+
+}  // namespace
+
+bool is_loopback(const std::string& host) {
+  return host == "localhost" || host == "::1" || host.rfind("127.", 0) == 0;
+}
+
+Result<ClassroomConfig, std::string> load_classroom_config(const std::string& path) {
+  std::ifstream f{path};
+  if (!f) return fmt::format("{}: cannot read the file", path);
+  std::stringstream ss;
+  ss << f.rdbuf();
+  return parse_classroom_config(ss.str(), path);
+}
+
+Result<ClassroomConfig, std::string> parse_classroom_config(const std::string& text, const std::string& path) {
+  toml::table root;
+  try {
+    root = toml::parse(text, path);
+  } catch (const toml::parse_error& e) {
+    return fmt::format("{}:{}: {}", path, e.source().begin.line, e.description());
+  }
+  Checker c{path};
+  ClassroomConfig cfg;
+  c.only(root, {"server", "robot"}, "the file");
+  if (const auto* s = root["server"].as_table()) {
+    c.only(*s, {"listen", "token", "log_dir"}, "[server]");
+    c.string(*s, "listen", cfg.server.listen);
+    c.string(*s, "token", cfg.server.token);
+    c.string(*s, "log_dir", cfg.server.log_dir);
+    if (!c.failed() && !split_listen(cfg.server.listen, cfg.server.host, cfg.server.port)) {
+      c.fail(*s->get("listen"), fmt::format("listen must be HOST:PORT, not '{}'", cfg.server.listen));
+    }
+    if (!c.failed() && !is_loopback(cfg.server.host) && cfg.server.token.empty()) {
+      c.fail(*s->get("listen"), fmt::format("listening on {} (not loopback) needs a token", cfg.server.host));
+    }
+  } else if (root.contains("server")) {
+    c.fail(*root.get("server"), "server must be a table: [server]");
+  }
+  const toml::node* robots = root.get("robot");
+  const toml::array* list = robots ? robots->as_array() : nullptr;
+  if (robots != nullptr && (list == nullptr || !list->is_array_of_tables())) {
+    c.fail(*robots, "robots are [[robot]] tables");
+  }
+  std::set<std::string> names;
+  if (list != nullptr) {
+    for (const auto& node : *list) {
+      if (c.failed()) break;
+      const auto& t = *node.as_table();
+      RobotSettings r;
+      r.line = static_cast<int>(t.source().begin.line);
+      c.only(t, {"name", "brick", "experiment", "target_deg", "waypoints", "rate_hz", "gains", "L", "heading_source",
+                 "tolerance_m", "kp", "v_max_m_s", "emu_latency", "emu_heading_deg", "seed", "emu_drop_after_telegrams"},
+             "[[robot]]");
+      c.string(t, "name", r.name);
+      if (!c.failed() && r.name.empty()) c.fail(t, "a robot needs a name");
+      if (!c.failed() && (r.name.size() > 32 || r.name.find_first_not_of(
+                                                    "abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789-_") !=
+                                                    std::string::npos)) {
+        c.fail(*t.get("name"), "a name is 1 to 32 letters, digits, - or _");
+      }
+      if (!c.failed() && !names.insert(r.name).second) c.fail(*t.get("name"), fmt::format("duplicate robot name '{}'", r.name));
+      c.string(t, "brick", r.brick);
+      if (!c.failed()) {
+        if (auto spec = protocol::parse_brick_spec(r.brick); !spec) c.fail(t.get("brick") ? *t.get("brick") : t, spec.error());
+      }
+      std::string experiment = "idle";
+      c.string(t, "experiment", experiment);
+      if (!c.failed()) {
+        if (experiment == "idle") {
+          r.experiment = RobotExperiment::Idle;
+        } else if (experiment == "orientation") {
+          r.experiment = RobotExperiment::Orientation;
+        } else if (experiment == "path") {
+          r.experiment = RobotExperiment::Path;
+        } else {
+          c.fail(*t.get("experiment"), "experiment is orientation, path or idle");
+        }
+      }
+      auto& e = r.config;
+      e.kind = r.experiment == RobotExperiment::Path ? ExperimentKind::Path : ExperimentKind::Orientation;
+      e.rate_hz = 50;  // the paper's gains want 25 Hz or more with a per-sample rate (README)
+      e.max_cycles = 0;
+      e.max_duration_s = r.experiment == RobotExperiment::Path ? 120 : 0;
+      c.number(t, "target_deg", e.target_deg, 0, 360);
+      c.number(t, "rate_hz", e.rate_hz, 0.1, 200);
+      if (const toml::node* w = t.get("waypoints")) {
+        const auto* arr = w->as_array();
+        e.waypoints.clear();
+        if (arr == nullptr || arr->empty()) c.fail(*w, "waypoints are [[x, y], ...] in metres");
+        for (std::size_t i = 0; arr && i < arr->size() && !c.failed(); ++i) {
+          const auto* p = (*arr)[i].as_array();
+          if (p == nullptr || p->size() != 2 || !(*p)[0].value<double>() || !(*p)[1].value<double>()) {
+            c.fail((*arr)[i], "a waypoint is [x, y] in metres");
+            break;
+          }
+          e.waypoints.emplace_back(*(*p)[0].value<double>(), *(*p)[1].value<double>());
+        }
+      }
+      if (const toml::node* g = t.get("gains")) {
+        const auto* arr = g->as_array();
+        if (arr == nullptr || arr->size() != 3 || !(*arr)[0].value<double>() || !(*arr)[1].value<double>() ||
+            !(*arr)[2].value<double>()) {
+          c.fail(*g, "gains are [Ge, Gr, Gu]");
+        } else {
+          auto& f = r.experiment == RobotExperiment::Path ? e.path.fuzzy : e.orientation.fuzzy;
+          f.Ge = *(*arr)[0].value<double>(), f.Gr = *(*arr)[1].value<double>(), f.Gu = *(*arr)[2].value<double>();
+        }
+      }
+      double L = 0;
+      c.number(t, "L", L, 1e-6, 1e6);
+      if (L > 0) e.path.fuzzy.L = e.path.fuzzy.H = e.orientation.fuzzy.L = e.orientation.fuzzy.H = L;
+      std::string source = "odometry";
+      c.string(t, "heading_source", source);
+      if (!c.failed()) {
+        if (auto h = parse_heading_source(source)) {
+          e.heading_source = *h;
+        } else {
+          c.fail(*t.get("heading_source"), "heading_source is odometry, compass or fused");
+        }
+      }
+      c.number(t, "tolerance_m", e.path.tolerance_m, 0.001, 1);
+      c.number(t, "kp", e.path.kp, 0, 100);
+      c.number(t, "v_max_m_s", e.path.v_max_m_s, 0, 2);
+      c.string(t, "emu_latency", r.emu_latency);
+      c.number(t, "emu_heading_deg", r.emu_heading_deg, 0, 360);
+      double seed = 1;
+      c.number(t, "seed", seed, 0, 1e15);
+      r.seed = static_cast<std::uint64_t>(seed);
+      double drop = 0;
+      c.number(t, "emu_drop_after_telegrams", drop, 0, 1e12);
+      r.emu_drop_after_telegrams = static_cast<std::uint64_t>(drop);
+      if (!c.failed()) {
+        if (auto l = sim::parse_link_latency(r.emu_latency); !l) c.fail(*t.get("emu_latency"), l.error());
+      }
+      cfg.robots.push_back(std::move(r));
+    }
+  }
+  if (c.failed()) return c.error();
+  if (cfg.robots.empty()) return fmt::format("{}:1: no [[robot]] tables: a classroom needs at least one robot", path);
+  return cfg;
+}
+
+}  // namespace nxtloop::daemon

@@ -1,0 +1,47 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+// The classroom service's configuration file (TOML): the server, and one [[robot]] table
+// per robot. Every error stops the daemon before it starts, as "FILE:LINE: message".
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "daemon/experiment.hpp"
+#include "protocol/result.hpp"
+
+namespace nxtloop::daemon {
+
+enum class RobotExperiment { Idle, Orientation, Path };
+
+struct ServerSettings {
+  std::string listen = "127.0.0.1:8080";
+  std::string host = "127.0.0.1";
+  int port = 8080;
+  std::string token;  // required for a non-loopback address
+  std::string log_dir = "runs";
+};
+
+struct RobotSettings {
+  std::string name;
+  std::string brick = "emu";
+  RobotExperiment experiment = RobotExperiment::Idle;
+  ExperimentConfig config;  // target, waypoints, gains, rate, heading source, ...
+  std::string emu_latency = "usb";
+  double emu_heading_deg = 0.0;
+  std::uint64_t seed = 1;
+  std::uint64_t emu_drop_after_telegrams = 0;  // fault injection, for tests and drills
+  int line = 0;  // where the [[robot]] table starts, for messages
+};
+
+struct ClassroomConfig {
+  ServerSettings server;
+  std::vector<RobotSettings> robots;
+};
+
+Result<ClassroomConfig, std::string> load_classroom_config(const std::string& path);
+Result<ClassroomConfig, std::string> parse_classroom_config(const std::string& text, const std::string& path);
+
+// True for 127.0.0.0/8, ::1 and localhost.
+bool is_loopback(const std::string& host);
+
+}  // namespace nxtloop::daemon

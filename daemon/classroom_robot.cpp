@@ -1,0 +1,211 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+#include "daemon/classroom_robot.hpp"
+
+#include <fmt/chrono.h>
+#include <fmt/format.h>
+
+#include <csignal>
+#include <filesystem>
+
+#include "daemon/brick_connection.hpp"
+#include "daemon/run_loop.hpp"
+#include "protocol/logging.hpp"
+
+namespace nxtloop::daemon {
+
+const char* to_string(RobotState s) {
+  switch (s) {
+    case RobotState::Connecting: return "connecting";
+    case RobotState::Ready: return "ready";
+    case RobotState::Running: return "running";
+    case RobotState::Finished: return "finished";
+    case RobotState::Stopped: return "stopped";
+    case RobotState::Faulted: return "faulted";
+    case RobotState::Reconnecting: return "reconnecting";
+  }
+  return "unknown";
+}
+
+ClassroomRobot::ClassroomRobot(RobotSettings settings, std::string log_dir)
+    : settings_(std::move(settings)), log_dir_(std::move(log_dir)) {
+  want_run_ = settings_.experiment != RobotExperiment::Idle;
+}
+
+ClassroomRobot::~ClassroomRobot() { shut_down(); }
+
+void ClassroomRobot::start_thread() {
+  thread_ = std::thread{[this] { run(); }};
+}
+
+void ClassroomRobot::shut_down() {
+  {
+    std::lock_guard lock{mutex_};
+    shutting_down_ = true;
+    want_run_ = false;
+  }
+  stop_run_ = SIGTERM;
+  changed_.notify_all();
+  if (thread_.joinable()) thread_.join();
+}
+
+void ClassroomRobot::start() {
+  std::lock_guard lock{mutex_};
+  want_run_ = true;
+  if (settings_.experiment == RobotExperiment::Idle) settings_.experiment = RobotExperiment::Orientation;
+  changed_.notify_all();
+}
+
+void ClassroomRobot::stop() {
+  {
+    std::lock_guard lock{mutex_};
+    want_run_ = false;
+  }
+  stop_run_ = SIGINT;
+  changed_.notify_all();
+}
+
+void ClassroomRobot::restart_if_running() {
+  // New settings take effect at once: the running experiment ends (motors stopped) and
+  // starts again with them.
+  if (state_ == RobotState::Running) stop_run_ = SIGUSR1;
+  changed_.notify_all();
+}
+
+void ClassroomRobot::set_target(double deg) {
+  std::lock_guard lock{mutex_};
+  settings_.config.target_deg = deg;
+  settings_.experiment = RobotExperiment::Orientation;
+  settings_.config.kind = ExperimentKind::Orientation;
+  restart_if_running();
+}
+
+void ClassroomRobot::set_waypoints(std::vector<Eigen::Vector2d> w) {
+  std::lock_guard lock{mutex_};
+  settings_.config.waypoints = std::move(w);
+  settings_.experiment = RobotExperiment::Path;
+  settings_.config.kind = ExperimentKind::Path;
+  restart_if_running();
+}
+
+void ClassroomRobot::set_gains(double ge, double gr, double gu) {
+  std::lock_guard lock{mutex_};
+  for (auto* f : {&settings_.config.orientation.fuzzy, &settings_.config.path.fuzzy}) f->Ge = ge, f->Gr = gr, f->Gu = gu;
+  restart_if_running();
+}
+
+ClassroomRobot::Snapshot ClassroomRobot::snapshot() const {
+  std::lock_guard lock{mutex_};
+  const char* experiment = settings_.experiment == RobotExperiment::Idle          ? "idle"
+                           : settings_.experiment == RobotExperiment::Orientation ? "orientation"
+                                                                                  : "path";
+  return {settings_.name, settings_.brick, experiment, state_, settings_, latest_, last_error_, csv_};
+}
+
+std::optional<TelemetryRow> ClassroomRobot::wait_row(std::uint64_t after, std::chrono::milliseconds timeout,
+                                                     std::uint64_t& sequence) const {
+  std::unique_lock lock{mutex_};
+  changed_.wait_for(lock, timeout, [&] { return sequence_ > after || shutting_down_; });
+  sequence = sequence_;
+  if (sequence_ > after) return latest_;
+  return std::nullopt;
+}
+
+void ClassroomRobot::run() {
+  auto log = logging::get("daemon.robot");
+  protocol::SteadyClock clock;
+  auto backoff = std::chrono::milliseconds{500};
+  for (;;) {
+    RobotSettings s;
+    {
+      std::lock_guard lock{mutex_};
+      if (shutting_down_) return;
+      s = settings_;
+      if (state_ != RobotState::Reconnecting) state_ = RobotState::Connecting;
+    }
+    changed_.notify_all();
+    auto spec = protocol::parse_brick_spec(s.brick);
+    sim::InProcessBrickOptions emu;
+    emu.seed = s.seed;
+    emu.robot.name = s.name.substr(0, 15);
+    emu.robot.compass.initial_heading_deg = s.emu_heading_deg;
+    if (auto l = sim::parse_link_latency(s.emu_latency)) emu.latency = *l;
+    // The fault drops the first link only: the brick that comes back is sound.
+    if (metrics_.reconnects == 0) emu.faults.drop_after_telegrams = s.emu_drop_after_telegrams;
+    auto connection = connect_brick(*spec, clock, emu);
+    if (!connection) {
+      std::unique_lock lock{mutex_};
+      state_ = RobotState::Reconnecting;
+      last_error_ = connection.error().message();
+      ++metrics_.link_errors;
+      changed_.wait_for(lock, backoff, [&] { return shutting_down_; });
+      backoff = std::min(backoff * 2, std::chrono::milliseconds{8000});
+      continue;
+    }
+    backoff = std::chrono::milliseconds{500};
+    protocol::BrickClient client{connection->link(), protocol::ClientOptions{protocol::Milliseconds{1000}}};
+    bool link_lost = false;
+    while (!link_lost) {
+      {
+        std::unique_lock lock{mutex_};
+        if (state_ != RobotState::Finished && state_ != RobotState::Stopped && state_ != RobotState::Faulted) {
+          state_ = RobotState::Ready;
+        }
+        changed_.notify_all();
+        changed_.wait(lock, [&] { return want_run_ || shutting_down_; });
+        if (shutting_down_) return;
+        s = settings_;
+        state_ = RobotState::Running;
+        std::filesystem::create_directories(log_dir_);
+        csv_ = fmt::format("{}/{}-{:%Y%m%dT%H%M%S}.csv", log_dir_, s.name, fmt::localtime(std::time(nullptr)));
+        stop_run_ = 0;
+      }
+      changed_.notify_all();
+      auto writer = TelemetryWriter::open(csv_, [this](const TelemetryRow& row) {
+        ++metrics_.cycles;
+        metrics_.replies += row.replies;
+        std::size_t b = 0;
+        while (b < 8 && row.late_ms > RobotMetrics::kBuckets[b]) ++b;
+        ++metrics_.buckets[b];
+        metrics_.lateness_sum_ms = metrics_.lateness_sum_ms + row.late_ms;
+        std::lock_guard lock{mutex_};
+        latest_ = row;
+        ++sequence_;
+        changed_.notify_all();
+      });
+      if (!writer) {
+        std::lock_guard lock{mutex_};
+        state_ = RobotState::Faulted;
+        last_error_ = writer.error();
+        want_run_ = false;
+        continue;
+      }
+      Experiment experiment{client, clock, s.config};
+      const auto report = run_experiment(experiment, clock, **writer, stop_run_);
+      (*writer)->finish();
+      metrics_.late_cycles += report.late_cycles;
+      std::lock_guard lock{mutex_};
+      if (report.signal == SIGUSR1) continue;  // new settings: run again at once
+      if (report.signal != 0) {
+        state_ = RobotState::Stopped;
+        want_run_ = false;
+      } else if (report.ok) {
+        state_ = RobotState::Finished;
+        want_run_ = false;
+      } else {
+        last_error_ = report.failure;
+        ++metrics_.link_errors;
+        log->warn("{}: {}", s.name, report.failure);
+        // A link that answers no more: open it again and resume.
+        link_lost = !report.motors_stopped;
+        state_ = link_lost ? RobotState::Reconnecting : RobotState::Faulted;
+        if (link_lost) {
+          ++metrics_.reconnects;
+        } else {
+          want_run_ = false;
+        }
+      }
+    }
+  }
+}
+
+}  // namespace nxtloop::daemon

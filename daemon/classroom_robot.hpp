@@ -1,0 +1,96 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+// One robot of the classroom service: its own thread, its own brick, its own experiment,
+// and a state machine (documented as ros2_control documents its lifecycle):
+//
+//   connecting   opening the link to the brick
+//   ready        connected, no experiment running (experiment "idle", or waiting for start)
+//   running      the fixed-rate loop is on
+//   finished     the experiment ended by itself (the last waypoint); motors stopped
+//   stopped      stopped by a request; motors stopped
+//   faulted      the experiment failed and the brick answers no more; motors stopped if the
+//                link allowed
+//   reconnecting waiting (with backoff, 0.5 s doubling to 8 s) to open the link again
+//
+// A lost link (or repeated timeouts) while running goes to reconnecting, then resumes the
+// experiment. Every way out of running stops the motors (run_experiment's failsafe).
+#pragma once
+
+#include <atomic>
+#include <condition_variable>
+#include <cstdint>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <thread>
+
+#include "daemon/classroom_config.hpp"
+#include "daemon/telemetry.hpp"
+
+namespace nxtloop::daemon {
+
+enum class RobotState { Connecting, Ready, Running, Finished, Stopped, Faulted, Reconnecting };
+const char* to_string(RobotState s);
+
+struct RobotMetrics {
+  std::atomic<std::uint64_t> cycles{0}, late_cycles{0}, replies{0}, link_errors{0}, reconnects{0};
+  // Lateness histogram, upper bounds in ms: 0.5, 1, 2, 5, 10, 20, 50, 100, +Inf.
+  static constexpr double kBuckets[] = {0.5, 1, 2, 5, 10, 20, 50, 100};
+  std::atomic<std::uint64_t> buckets[9]{};
+  std::atomic<double> lateness_sum_ms{0.0};
+};
+
+class ClassroomRobot {
+ public:
+  ClassroomRobot(RobotSettings settings, std::string log_dir);
+  ~ClassroomRobot();
+  ClassroomRobot(const ClassroomRobot&) = delete;
+  ClassroomRobot& operator=(const ClassroomRobot&) = delete;
+
+  void start_thread();
+  // Stops the experiment (motors stopped) and the thread; returns when both are done.
+  void shut_down();
+
+  // Requests from the API; each changes nothing when it fails.
+  void start();
+  void stop();
+  void set_target(double deg);
+  void set_waypoints(std::vector<Eigen::Vector2d> w);
+  void set_gains(double ge, double gr, double gu);
+
+  struct Snapshot {
+    std::string name, brick, experiment;
+    RobotState state;
+    RobotSettings settings;
+    std::optional<TelemetryRow> latest;
+    std::string last_error;
+    std::string csv;
+  };
+  Snapshot snapshot() const;
+  const std::string& name() const { return settings_.name; }
+  RobotMetrics& metrics() { return metrics_; }
+
+  // Waits until a row newer than `after` exists (or the timeout); returns it.
+  std::optional<TelemetryRow> wait_row(std::uint64_t after_sequence, std::chrono::milliseconds timeout,
+                                       std::uint64_t& sequence) const;
+
+ private:
+  void run();
+  void restart_if_running();
+
+  RobotSettings settings_;  // guarded by mutex_
+  std::string log_dir_;
+  RobotMetrics metrics_;
+  mutable std::mutex mutex_;
+  mutable std::condition_variable changed_;
+  RobotState state_ = RobotState::Connecting;
+  std::optional<TelemetryRow> latest_;
+  std::uint64_t sequence_ = 0;
+  std::string last_error_;
+  std::string csv_;
+  bool want_run_ = false;
+  bool shutting_down_ = false;
+  std::atomic<int> stop_run_{0};
+  std::thread thread_;
+};
+
+}  // namespace nxtloop::daemon

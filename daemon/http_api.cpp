@@ -1,0 +1,233 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+#include "daemon/http_api.hpp"
+
+#include <fmt/format.h>
+#include <httplib.h>
+
+#include <cmath>
+#include <nlohmann/json.hpp>
+
+namespace nxtloop::daemon {
+
+using nlohmann::json;
+
+namespace {
+
+json number_or_null(double v) { return std::isnan(v) ? json(nullptr) : json(v); }
+
+json telemetry_json(const TelemetryRow& r, RobotState state) {
+  return {{"cycle", r.cycle},
+          {"t_s", r.t_s},
+          {"heading_deg", number_or_null(r.heading_deg)},
+          {"target_deg", number_or_null(r.target_deg)},
+          {"error_deg", number_or_null(r.error_deg)},
+          {"rate", number_or_null(r.rate)},
+          {"u", number_or_null(r.u)},
+          {"power_a", r.power_a},
+          {"power_b", r.power_b},
+          {"x_m", number_or_null(r.x_m)},
+          {"y_m", number_or_null(r.y_m)},
+          {"theta_deg", number_or_null(r.theta_deg)},
+          {"distance_m", number_or_null(r.distance_m)},
+          {"late_ms", r.late_ms},
+          {"replies", r.replies},
+          {"state", to_string(state)}};
+}
+
+json robot_json(const ClassroomRobot::Snapshot& s) {
+  const auto& cfg = s.settings.config;
+  const auto& gains = s.experiment == std::string{"path"} ? cfg.path.fuzzy : cfg.orientation.fuzzy;
+  json waypoints = json::array();
+  for (const auto& w : cfg.waypoints) waypoints.push_back({w.x(), w.y()});
+  return {{"name", s.name},
+          {"brick", s.brick},
+          {"state", to_string(s.state)},
+          {"experiment", s.experiment},
+          {"target_deg", cfg.target_deg},
+          {"waypoints", waypoints},
+          {"gains", {{"ge", gains.Ge}, {"gr", gains.Gr}, {"gu", gains.Gu}, {"L", gains.L}}},
+          {"rate_hz", cfg.rate_hz},
+          {"telemetry", s.latest ? telemetry_json(*s.latest, s.state) : json(nullptr)},
+          {"last_error", s.last_error},
+          {"csv", s.csv}};
+}
+
+void error(httplib::Response& res, int status, const std::string& message) {
+  res.status = status;
+  res.set_content(json{{"error", message}}.dump() + "\n", "application/json");
+}
+
+void ok(httplib::Response& res, const json& body = {{"ok", true}}) {
+  res.set_content(body.dump() + "\n", "application/json");
+}
+
+// A finite number at key, or an error message.
+std::optional<std::string> finite(const json& body, const char* key, double& out, double lo, double hi) {
+  if (!body.contains(key)) return fmt::format("missing \"{}\"", key);
+  const auto& v = body[key];
+  if (!v.is_number()) return fmt::format("\"{}\" must be a number", key);
+  out = v.get<double>();
+  if (!std::isfinite(out) || out < lo || out > hi) return fmt::format("\"{}\" must be in [{}, {}]", key, lo, hi);
+  return std::nullopt;
+}
+
+}  // namespace
+
+bool constant_time_equal(const std::string& a, const std::string& b) {
+  if (a.size() != b.size()) return false;
+  unsigned char diff = 0;
+  for (std::size_t i = 0; i < a.size(); ++i) diff |= static_cast<unsigned char>(a[i] ^ b[i]);
+  return diff == 0;
+}
+
+HttpApi::HttpApi(const ServerSettings& settings, std::vector<std::unique_ptr<ClassroomRobot>>& robots)
+    : settings_(settings), robots_(robots), server_(std::make_unique<httplib::Server>()) {
+  auto& s = *server_;
+  s.set_payload_max_length(16 * 1024);
+  s.set_pre_routing_handler([this](const httplib::Request& req, httplib::Response& res) {
+    if (settings_.token.empty()) return httplib::Server::HandlerResponse::Unhandled;
+    const auto auth = req.get_header_value("Authorization");
+    if (!constant_time_equal(auth, "Bearer " + settings_.token)) {
+      error(res, 401, "this server needs \"Authorization: Bearer <token>\"");
+      return httplib::Server::HandlerResponse::Handled;
+    }
+    return httplib::Server::HandlerResponse::Unhandled;
+  });
+
+  s.Get("/api/robots", [this](const httplib::Request&, httplib::Response& res) {
+    json all = json::array();
+    for (auto& r : robots_) all.push_back(robot_json(r->snapshot()));
+    ok(res, all);
+  });
+  s.Get(R"(/api/robots/([^/]+))", [this](const httplib::Request& req, httplib::Response& res) {
+    auto* r = find(req.matches[1]);
+    if (!r) return error(res, 404, fmt::format("no robot named '{}'", std::string{req.matches[1]}));
+    ok(res, robot_json(r->snapshot()));
+  });
+  s.Post(R"(/api/robots/([^/]+)/(start|stop))", [this](const httplib::Request& req, httplib::Response& res) {
+    auto* r = find(req.matches[1]);
+    if (!r) return error(res, 404, fmt::format("no robot named '{}'", std::string{req.matches[1]}));
+    if (req.matches[2] == "start") {
+      r->start();
+    } else {
+      r->stop();
+    }
+    ok(res);
+  });
+  s.Post(R"(/api/robots/([^/]+)/setpoint)", [this](const httplib::Request& req, httplib::Response& res) {
+    auto* r = find(req.matches[1]);
+    if (!r) return error(res, 404, fmt::format("no robot named '{}'", std::string{req.matches[1]}));
+    const json body = json::parse(req.body, nullptr, false);
+    if (body.is_discarded() || !body.is_object()) return error(res, 400, "the body must be a JSON object");
+    if (body.contains("target_deg") == body.contains("waypoints")) {
+      return error(res, 400, "give either \"target_deg\" or \"waypoints\"");
+    }
+    if (body.contains("target_deg")) {
+      double t = 0;
+      if (auto why = finite(body, "target_deg", t, 0, 360)) return error(res, 400, *why);
+      r->set_target(t);
+      return ok(res);
+    }
+    const auto& w = body["waypoints"];
+    if (!w.is_array() || w.empty() || w.size() > 100) return error(res, 400, "\"waypoints\" is [[x, y], ...], 1 to 100 of them");
+    std::vector<Eigen::Vector2d> points;
+    for (const auto& p : w) {
+      if (!p.is_array() || p.size() != 2 || !p[0].is_number() || !p[1].is_number()) {
+        return error(res, 400, "a waypoint is [x, y] in metres");
+      }
+      const double x = p[0].get<double>(), y = p[1].get<double>();
+      if (!std::isfinite(x) || !std::isfinite(y) || std::abs(x) > 100 || std::abs(y) > 100) {
+        return error(res, 400, "waypoints are within 100 m");
+      }
+      points.emplace_back(x, y);
+    }
+    r->set_waypoints(std::move(points));
+    ok(res);
+  });
+  s.Post(R"(/api/robots/([^/]+)/gains)", [this](const httplib::Request& req, httplib::Response& res) {
+    auto* r = find(req.matches[1]);
+    if (!r) return error(res, 404, fmt::format("no robot named '{}'", std::string{req.matches[1]}));
+    const json body = json::parse(req.body, nullptr, false);
+    if (body.is_discarded() || !body.is_object()) return error(res, 400, "the body must be a JSON object");
+    double ge = 0, gr = 0, gu = 0;
+    for (auto [key, out] : {std::pair{"ge", &ge}, std::pair{"gr", &gr}, std::pair{"gu", &gu}}) {
+      if (auto why = finite(body, key, *out, -1e6, 1e6)) return error(res, 400, *why);
+    }
+    r->set_gains(ge, gr, gu);
+    ok(res);
+  });
+  s.Get(R"(/api/robots/([^/]+)/telemetry)", [this](const httplib::Request& req, httplib::Response& res) {
+    auto* r = find(req.matches[1]);
+    if (!r) return error(res, 404, fmt::format("no robot named '{}'", std::string{req.matches[1]}));
+    res.set_header("Cache-Control", "no-cache");
+    auto seq = std::make_shared<std::uint64_t>(0);
+    auto last = std::make_shared<std::chrono::steady_clock::time_point>();
+    res.set_chunked_content_provider("text/event-stream", [r, seq, last](std::size_t, httplib::DataSink& sink) {
+      // At most 20 events a second, whatever the robot's rate.
+      const auto next = *last + std::chrono::milliseconds{50};
+      if (std::chrono::steady_clock::now() < next) std::this_thread::sleep_until(next);
+      std::uint64_t now_seq = 0;
+      auto row = r->wait_row(*seq, std::chrono::milliseconds{1000}, now_seq);
+      *seq = now_seq;
+      std::string chunk = ": waiting\n\n";
+      if (row) {
+        chunk = "data: " + telemetry_json(*row, r->snapshot().state).dump() + "\n\n";
+        *last = std::chrono::steady_clock::now();
+      }
+      return sink.write(chunk.data(), chunk.size());
+    });
+  });
+  s.Get("/metrics", [this](const httplib::Request&, httplib::Response& res) {
+    std::string out;
+    auto family = [&](const char* name, const char* type, const char* help) {
+      out += fmt::format("# HELP nxtloop_{} {}\n# TYPE nxtloop_{} {}\n", name, help, name, type);
+    };
+    family("cycles_total", "counter", "Control cycles run.");
+    for (auto& r : robots_) out += fmt::format("nxtloop_cycles_total{{robot=\"{}\"}} {}\n", r->name(), r->metrics().cycles.load());
+    family("late_cycles_total", "counter", "Cycles that started over a tenth of a period late.");
+    for (auto& r : robots_) out += fmt::format("nxtloop_late_cycles_total{{robot=\"{}\"}} {}\n", r->name(), r->metrics().late_cycles.load());
+    family("replies_total", "counter", "Replies received from the brick.");
+    for (auto& r : robots_) out += fmt::format("nxtloop_replies_total{{robot=\"{}\"}} {}\n", r->name(), r->metrics().replies.load());
+    family("link_errors_total", "counter", "Failed connections and runs ended by the link.");
+    for (auto& r : robots_) out += fmt::format("nxtloop_link_errors_total{{robot=\"{}\"}} {}\n", r->name(), r->metrics().link_errors.load());
+    family("reconnects_total", "counter", "Links opened again after being lost.");
+    for (auto& r : robots_) out += fmt::format("nxtloop_reconnects_total{{robot=\"{}\"}} {}\n", r->name(), r->metrics().reconnects.load());
+    family("cycle_lateness_ms", "histogram", "How late cycles started, in milliseconds.");
+    for (auto& r : robots_) {
+      std::uint64_t cumulative = 0;
+      for (std::size_t b = 0; b < 9; ++b) {
+        cumulative += r->metrics().buckets[b].load();
+        const std::string le = b < 8 ? fmt::format("{}", RobotMetrics::kBuckets[b]) : "+Inf";
+        out += fmt::format("nxtloop_cycle_lateness_ms_bucket{{robot=\"{}\",le=\"{}\"}} {}\n", r->name(), le, cumulative);
+      }
+      out += fmt::format("nxtloop_cycle_lateness_ms_sum{{robot=\"{}\"}} {}\n", r->name(), r->metrics().lateness_sum_ms.load());
+      out += fmt::format("nxtloop_cycle_lateness_ms_count{{robot=\"{}\"}} {}\n", r->name(), cumulative);
+    }
+    res.set_content(out, "text/plain; version=0.0.4");
+  });
+  s.set_error_handler([](const httplib::Request&, httplib::Response& res) {
+    if (res.status == 404 && res.body.empty()) error(res, 404, "no such endpoint");
+    if (res.status == 413 && res.body.empty()) error(res, 413, "request body over 16 KiB");
+  });
+}
+
+HttpApi::~HttpApi() { stop(); }
+
+ClassroomRobot* HttpApi::find(const std::string& name) {
+  for (auto& r : robots_) {
+    if (r->name() == name) return r.get();
+  }
+  return nullptr;
+}
+
+int HttpApi::bind(const std::string& host, int port) {
+  return port == 0 ? server_->bind_to_any_port(host) : (server_->bind_to_port(host, port) ? port : -1);
+}
+
+void HttpApi::serve() { server_->listen_after_bind(); }
+
+void HttpApi::stop() {
+  if (server_) server_->stop();
+}
+
+}  // namespace nxtloop::daemon

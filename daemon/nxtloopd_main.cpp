@@ -1,0 +1,67 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+// nxtloopd: the classroom service: many robots, each its own loop, a local HTTP API.
+#include <CLI/CLI.hpp>
+#include <fmt/format.h>
+#include <pthread.h>
+
+#include <csignal>
+#include <thread>
+
+#include "daemon/classroom_config.hpp"
+#include "daemon/classroom_robot.hpp"
+#include "daemon/http_api.hpp"
+#include "protocol/logging.hpp"
+
+int main(int argc, char** argv) {
+  using namespace nxtloop;
+  CLI::App app{"nxtloopd: runs a classroom of NXT robots, each with its own brick, experiment, target and gains, "
+               "behind a local HTTP API"};
+  app.set_version_flag("--version", std::string{NXTLOOP_VERSION});
+  std::string config_path, log_level = "info";
+  app.add_option("--config", config_path, "The configuration file (TOML)")->required();
+  app.add_option("--log-level", log_level, "trace, debug, info, warn, error or off")->capture_default_str();
+  CLI11_PARSE(app, argc, argv);
+  const auto level = logging::parse_level(log_level);
+  if (!level) {
+    fmt::print(stderr, "nxtloopd: --log-level: expected trace, debug, info, warn, error or off\n");
+    return 2;
+  }
+  logging::set_level(*level);
+  auto config = daemon::load_classroom_config(config_path);
+  if (!config) {
+    fmt::print(stderr, "{}\n", config.error());
+    return 2;
+  }
+  // Signals go to one thread, which stops the server; every other thread blocks them.
+  sigset_t signals;
+  sigemptyset(&signals);
+  sigaddset(&signals, SIGINT);
+  sigaddset(&signals, SIGTERM);
+  pthread_sigmask(SIG_BLOCK, &signals, nullptr);
+  ::signal(SIGPIPE, SIG_IGN);
+
+  std::vector<std::unique_ptr<daemon::ClassroomRobot>> robots;
+  for (const auto& r : config->robots) robots.push_back(std::make_unique<daemon::ClassroomRobot>(r, config->server.log_dir));
+  daemon::HttpApi api{config->server, robots};
+  const int port = api.bind(config->server.host, config->server.port);
+  if (port < 0) {
+    fmt::print(stderr, "nxtloopd: cannot listen on {}\n", config->server.listen);
+    return 1;
+  }
+  for (auto& r : robots) r->start_thread();
+  std::thread waiter{[&] {
+    int sig = 0;
+    sigwait(&signals, &sig);
+    fmt::print(stderr, "nxtloopd: {}: stopping every robot\n", sig == SIGINT ? "SIGINT" : "SIGTERM");
+    api.stop();
+  }};
+  fmt::print("ready http://{}:{}/ ({} robots)\n", config->server.host, port, robots.size());
+  std::fflush(stdout);
+  api.serve();
+  for (auto& r : robots) r->shut_down();  // motors stopped, CSVs flushed
+  if (waiter.joinable()) {
+    pthread_kill(waiter.native_handle(), SIGTERM);  // if the server stopped for another reason
+    waiter.join();
+  }
+  return 0;
+}

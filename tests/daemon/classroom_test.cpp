@@ -1,0 +1,207 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+// The classroom service: configuration errors, every endpoint and error code, the SSE
+// stream, the token, a robot whose link drops reconnecting and resuming.
+// Eigen (through the daemon's headers) before httplib.h: <resolv.h>, which httplib pulls in,
+// defines a macro `_res` that Eigen uses as a parameter name.
+#include "daemon/classroom_config.hpp"
+#include "daemon/classroom_robot.hpp"
+#include "daemon/http_api.hpp"
+
+#include <gtest/gtest.h>
+#include <httplib.h>
+
+#include <nlohmann/json.hpp>
+#include <thread>
+
+namespace nxtloop::daemon {
+namespace {
+
+using nlohmann::json;
+using namespace std::chrono_literals;
+
+std::string parse_error(const std::string& text) {
+  auto c = parse_classroom_config(text, "class.toml");
+  return c ? std::string{} : c.error();
+}
+
+TEST(ClassroomConfig, EachKindOfErrorNamesTheFileAndLine) {
+  EXPECT_EQ(parse_error("[[robot]]\nname = \"a\"\ncolour = \"red\"\n"), "class.toml:3: unknown key 'colour' in [[robot]]");
+  EXPECT_EQ(parse_error("[[robot]]\nname = \"a\"\ntarget_deg = \"north\"\n"), "class.toml:3: target_deg must be a number");
+  EXPECT_EQ(parse_error("[[robot]]\nname = \"a\"\n[[robot]]\nname = \"a\"\n"), "class.toml:4: duplicate robot name 'a'");
+  EXPECT_EQ(parse_error("[[robot]]\nname = \"a\"\nbrick = \"serial:/dev/ttyS0\"\n").rfind("class.toml:3: bad brick", 0), 0u);
+  EXPECT_EQ(parse_error("[[robot]]\nname = \"a\"\nrate_hz = 5000\n").rfind("class.toml:3: rate_hz must be in", 0), 0u);
+  EXPECT_EQ(parse_error("[server]\nlisten = \"0.0.0.0:8080\"\n[[robot]]\nname = \"a\"\n"),
+            "class.toml:2: listening on 0.0.0.0 (not loopback) needs a token");
+  EXPECT_EQ(parse_error("[server]\nlisten = \"0.0.0.0:8080\"\ntoken = \"s3cret\"\n[[robot]]\nname = \"a\"\n"), "");
+  EXPECT_EQ(parse_error("[[robot]]\nname = \"a\"\nexperiment = \"dance\"\n"),
+            "class.toml:3: experiment is orientation, path or idle");
+  EXPECT_EQ(parse_error("[[robot]]\nname = \"a\"\nwaypoints = [[1, 2, 3]]\n"), "class.toml:3: a waypoint is [x, y] in metres");
+  EXPECT_EQ(parse_error("[server]\nlisten = 8080\n"), "class.toml:2: listen must be a string");
+  EXPECT_EQ(parse_error("[server]\n"), "class.toml:1: no [[robot]] tables: a classroom needs at least one robot");
+  EXPECT_EQ(parse_error("[[robot]]\nname = \"a\"\nname2 = \n").rfind("class.toml:3:", 0), 0u);  // TOML syntax
+}
+
+struct Classroom {
+  explicit Classroom(const std::string& extra_robot = "", const std::string& token = "") {
+    std::string text = "[server]\nlisten = \"127.0.0.1:0\"\nlog_dir = \"/tmp/nxtloop-classroom-" +
+                       std::to_string(::getpid()) + "\"\n";
+    if (!token.empty()) text += "token = \"" + token + "\"\n";
+    text += "[[robot]]\nname = \"r1\"\nexperiment = \"orientation\"\ntarget_deg = 90\n";
+    text += "[[robot]]\nname = \"r2\"\nexperiment = \"idle\"\n";
+    text += extra_robot;
+    auto cfg = parse_classroom_config(text, "test.toml");
+    EXPECT_TRUE(cfg.ok()) << cfg.error();
+    config = *cfg;
+    for (const auto& r : config.robots) robots.push_back(std::make_unique<ClassroomRobot>(r, config.server.log_dir));
+    api = std::make_unique<HttpApi>(config.server, robots);
+    port = api->bind("127.0.0.1", 0);
+    for (auto& r : robots) r->start_thread();
+    server = std::thread{[this] { api->serve(); }};
+    client = std::make_unique<httplib::Client>("127.0.0.1", port);
+    client->set_read_timeout(5, 0);
+    if (!token.empty()) client->set_bearer_token_auth(token);
+  }
+  ~Classroom() {
+    api->stop();
+    server.join();
+    for (auto& r : robots) r->shut_down();
+  }
+  json get(const std::string& path, int expect = 200) {
+    auto res = client->Get(path);
+    EXPECT_TRUE(res) << path;
+    if (!res) return {};
+    EXPECT_EQ(res->status, expect) << path << ": " << res->body;
+    return json::parse(res->body, nullptr, false);
+  }
+  int post(const std::string& path, const std::string& body, std::string* out = nullptr) {
+    auto res = client->Post(path, body, "application/json");
+    if (!res) return -1;
+    if (out) *out = res->body;
+    return res->status;
+  }
+  template <class Pred>
+  bool eventually(Pred p, std::chrono::milliseconds limit = 10s) {
+    const auto end = std::chrono::steady_clock::now() + limit;
+    while (std::chrono::steady_clock::now() < end) {
+      if (p()) return true;
+      std::this_thread::sleep_for(20ms);
+    }
+    return false;
+  }
+  ClassroomConfig config;
+  std::vector<std::unique_ptr<ClassroomRobot>> robots;
+  std::unique_ptr<HttpApi> api;
+  int port = -1;
+  std::thread server;
+  std::unique_ptr<httplib::Client> client;
+};
+
+TEST(ClassroomApi, ListsEveryRobotWithItsStateAndTelemetry) {
+  Classroom c;
+  ASSERT_GT(c.port, 0);
+  ASSERT_TRUE(c.eventually([&] { return c.get("/api/robots/r1")["telemetry"].is_object(); }));
+  auto all = c.get("/api/robots");
+  ASSERT_EQ(all.size(), 2u);
+  EXPECT_EQ(all[0]["name"], "r1");
+  EXPECT_EQ(all[0]["state"], "running");
+  EXPECT_EQ(all[0]["experiment"], "orientation");
+  EXPECT_EQ(all[0]["target_deg"], 90.0);
+  EXPECT_EQ(all[1]["state"], "ready");
+  for (const char* key : {"t_s", "heading_deg", "target_deg", "error_deg", "power_a", "power_b", "x_m", "y_m", "state"}) {
+    EXPECT_TRUE(all[0]["telemetry"].contains(key)) << key;
+  }
+  EXPECT_EQ(c.get("/api/robots/nobody", 404)["error"], "no robot named 'nobody'");
+  c.get("/api/nothing", 404);
+}
+
+TEST(ClassroomApi, SetpointGainsStartAndStop) {
+  Classroom c;
+  EXPECT_EQ(c.post("/api/robots/r2/setpoint", R"({"target_deg": 45})"), 200);
+  EXPECT_EQ(c.get("/api/robots/r2")["target_deg"], 45.0);
+  EXPECT_EQ(c.post("/api/robots/r2/gains", R"({"ge": 10, "gr": 1, "gu": 0.4})"), 200);
+  EXPECT_EQ(c.get("/api/robots/r2")["gains"]["ge"], 10.0);
+  EXPECT_EQ(c.post("/api/robots/r2/start", ""), 200);
+  ASSERT_TRUE(c.eventually([&] { return c.get("/api/robots/r2")["state"] == "running"; }));
+  EXPECT_EQ(c.post("/api/robots/r2/setpoint", R"({"waypoints": [[0.3, 0], [0.3, 0.3]]})"), 200);
+  ASSERT_TRUE(c.eventually([&] { return c.get("/api/robots/r2")["experiment"] == "path"; }));
+  EXPECT_EQ(c.post("/api/robots/r2/stop", ""), 200);
+  ASSERT_TRUE(c.eventually([&] { return c.get("/api/robots/r2")["state"] == "stopped"; }));
+  EXPECT_EQ(c.post("/api/robots/ghost/start", ""), 404);
+}
+
+TEST(ClassroomApi, RejectedRequestsAre400AndChangeNothing) {
+  Classroom c;
+  std::string body;
+  EXPECT_EQ(c.post("/api/robots/r2/setpoint", "{not json", &body), 400);
+  EXPECT_NE(body.find("JSON object"), std::string::npos);
+  EXPECT_EQ(c.post("/api/robots/r2/setpoint", R"({"target_deg": "east"})"), 400);
+  EXPECT_EQ(c.post("/api/robots/r2/setpoint", R"({"target_deg": 361})"), 400);
+  EXPECT_EQ(c.post("/api/robots/r2/setpoint", R"({"waypoints": [[1]]})"), 400);
+  EXPECT_EQ(c.post("/api/robots/r2/setpoint", R"({})"), 400);
+  EXPECT_EQ(c.post("/api/robots/r2/gains", R"({"ge": 1, "gr": 1})"), 400);
+  EXPECT_EQ(c.post("/api/robots/r2/gains", R"([1, 2, 3])"), 400);
+  const auto r2 = c.get("/api/robots/r2");
+  EXPECT_EQ(r2["target_deg"], 90.0);  // the default, untouched
+  EXPECT_EQ(r2["experiment"], "idle");
+  EXPECT_EQ(c.post("/api/robots/r2/setpoint", std::string(20000, ' ')), 413);
+}
+
+TEST(ClassroomApi, TelemetryStreamsAsServerSentEvents) {
+  Classroom c;
+  int events = 0;
+  std::string buffer;
+  auto res = c.client->Get("/api/robots/r1/telemetry", [&](const char* data, std::size_t n) {
+    buffer.append(data, n);
+    std::size_t at = 0;
+    while ((at = buffer.find("\n\n")) != std::string::npos) {
+      const auto event = buffer.substr(0, at);
+      buffer.erase(0, at + 2);
+      if (event.rfind("data: ", 0) == 0) {
+        const auto j = json::parse(event.substr(6), nullptr, false);
+        EXPECT_TRUE(j.contains("error_deg") && j.contains("state"));
+        ++events;
+      }
+    }
+    return events < 5;  // then hang up
+  });
+  EXPECT_EQ(events, 5);
+}
+
+TEST(ClassroomApi, MetricsInPrometheusText) {
+  Classroom c;
+  ASSERT_TRUE(c.eventually([&] { return c.robots[0]->metrics().cycles > 5; }));
+  auto res = c.client->Get("/metrics");
+  ASSERT_TRUE(res);
+  EXPECT_EQ(res->status, 200);
+  for (const char* s : {"# TYPE nxtloop_cycles_total counter", "nxtloop_cycles_total{robot=\"r1\"}",
+                        "nxtloop_late_cycles_total{robot=\"r2\"} 0", "nxtloop_replies_total", "nxtloop_link_errors_total",
+                        "nxtloop_reconnects_total", "nxtloop_cycle_lateness_ms_bucket{robot=\"r1\",le=\"+Inf\"}"}) {
+    EXPECT_NE(res->body.find(s), std::string::npos) << s;
+  }
+}
+
+TEST(ClassroomApi, TheTokenIsEnforced) {
+  Classroom c{"", "s3cret"};
+  c.get("/api/robots", 200);
+  httplib::Client anonymous{"127.0.0.1", c.port};
+  auto res = anonymous.Get("/api/robots");
+  ASSERT_TRUE(res);
+  EXPECT_EQ(res->status, 401);
+  anonymous.set_bearer_token_auth("s3cre7");
+  EXPECT_EQ(anonymous.Get("/metrics")->status, 401);
+  EXPECT_TRUE(constant_time_equal("abc", "abc"));
+  EXPECT_FALSE(constant_time_equal("abc", "abd"));
+  EXPECT_FALSE(constant_time_equal("abc", "abcd"));
+}
+
+TEST(ClassroomRobot, ARobotWhoseLinkDropsReconnectsAndResumes) {
+  Classroom c{"[[robot]]\nname = \"flaky\"\nexperiment = \"orientation\"\ntarget_deg = 30\nemu_drop_after_telegrams = 60\n"};
+  auto& flaky = *c.robots[2];
+  ASSERT_TRUE(c.eventually([&] { return flaky.metrics().reconnects >= 1; }, 20s));
+  const auto before = flaky.metrics().cycles.load();
+  ASSERT_TRUE(c.eventually([&] { return flaky.metrics().cycles > before + 10; }, 20s));
+  EXPECT_EQ(c.get("/api/robots/flaky")["state"], "running");
+}
+
+}  // namespace
+}  // namespace nxtloop::daemon
