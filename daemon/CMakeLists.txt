@@ -32,3 +32,9 @@ add_executable(nxtloopd nxtloopd_main.cpp)
 target_link_libraries(nxtloopd PRIVATE nxtloop_daemon CLI11::CLI11 nxtloop_warnings)
 target_compile_definitions(nxtloopd PRIVATE NXTLOOP_VERSION="${PROJECT_VERSION}")
 install(TARGETS nxtloopd RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+
+# The service's unit, the udev rule and the example configuration, in the usual places.
+configure_file(${PROJECT_SOURCE_DIR}/scripts/nxtloopd.service ${CMAKE_CURRENT_BINARY_DIR}/nxtloopd.service @ONLY)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/nxtloopd.service DESTINATION lib/systemd/system)
+install(FILES ${PROJECT_SOURCE_DIR}/scripts/70-lego-nxt.rules DESTINATION lib/udev/rules.d)
+install(FILES ${PROJECT_SOURCE_DIR}/daemon/examples/classroom.toml DESTINATION ${CMAKE_INSTALL_DATADIR}/nxtloop/examples)

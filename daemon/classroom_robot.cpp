@@ -98,7 +98,7 @@ ClassroomRobot::Snapshot ClassroomRobot::snapshot() const {
   const char* experiment = settings_.experiment == RobotExperiment::Idle          ? "idle"
                            : settings_.experiment == RobotExperiment::Orientation ? "orientation"
                                                                                   : "path";
-  return {settings_.name, settings_.brick, experiment, state_, settings_, latest_, last_error_, csv_};
+  return {settings_.name, settings_.brick, experiment, state_, settings_, latest_, last_error_, csv_, motors_stopped_};
 }
 
 std::optional<TelemetryRow> ClassroomRobot::wait_row(std::uint64_t after, std::chrono::milliseconds timeout,
@@ -155,6 +155,7 @@ void ClassroomRobot::run() {
         if (shutting_down_) return;
         s = settings_;
         state_ = RobotState::Running;
+        motors_stopped_ = false;
         std::filesystem::create_directories(log_dir_);
         csv_ = fmt::format("{}/{}-{:%Y%m%dT%H%M%S}.csv", log_dir_, s.name, fmt::localtime(std::time(nullptr)));
         stop_run_ = 0;
@@ -184,6 +185,7 @@ void ClassroomRobot::run() {
       (*writer)->finish();
       metrics_.late_cycles += report.late_cycles;
       std::lock_guard lock{mutex_};
+      motors_stopped_ = report.motors_stopped;
       if (report.signal == SIGUSR1) continue;  // new settings: run again at once
       if (report.signal != 0) {
         state_ = RobotState::Stopped;

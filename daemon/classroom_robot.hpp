@@ -64,6 +64,7 @@ class ClassroomRobot {
     std::optional<TelemetryRow> latest;
     std::string last_error;
     std::string csv;
+    bool motors_stopped = false;  // the last run's stop was confirmed by the brick
   };
   Snapshot snapshot() const;
   const std::string& name() const { return settings_.name; }
@@ -87,6 +88,7 @@ class ClassroomRobot {
   std::uint64_t sequence_ = 0;
   std::string last_error_;
   std::string csv_;
+  bool motors_stopped_ = false;
   bool want_run_ = false;
   bool shutting_down_ = false;
   std::atomic<int> stop_run_{0};

@@ -194,6 +194,15 @@ TEST(ClassroomApi, TheTokenIsEnforced) {
   EXPECT_FALSE(constant_time_equal("abc", "abcd"));
 }
 
+TEST(ClassroomRobot, ShuttingDownStopsEveryRunningRobotsMotors) {
+  Classroom c{"[[robot]]\nname = \"r3\"\nexperiment = \"path\"\nwaypoints = [[5, 5]]\n"};
+  ASSERT_TRUE(c.eventually([&] { return c.robots[0]->metrics().cycles > 5 && c.robots[2]->metrics().cycles > 5; }));
+  for (auto& r : c.robots) r->shut_down();  // what SIGTERM does in nxtloopd
+  EXPECT_TRUE(c.robots[0]->snapshot().motors_stopped);
+  EXPECT_TRUE(c.robots[2]->snapshot().motors_stopped);
+  EXPECT_EQ(c.robots[0]->snapshot().state, RobotState::Stopped);
+}
+
 TEST(ClassroomRobot, ARobotWhoseLinkDropsReconnectsAndResumes) {
   Classroom c{"[[robot]]\nname = \"flaky\"\nexperiment = \"orientation\"\ntarget_deg = 30\nemu_drop_after_telegrams = 60\n"};
   auto& flaky = *c.robots[2];
