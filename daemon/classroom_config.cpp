@@ -147,6 +147,7 @@ Result<ClassroomConfig, std::string> parse_classroom_config(const std::string& t
       e.kind = r.experiment == RobotExperiment::Path ? ExperimentKind::Path : ExperimentKind::Orientation;
       e.rate_hz = 50;  // the paper's gains want 25 Hz or more with a per-sample rate (README)
       e.max_cycles = 0;
+      e.record_lateness = false;  // the service's histogram is in /metrics; memory stays flat
       e.max_duration_s = r.experiment == RobotExperiment::Path ? 120 : 0;
       c.number(t, "target_deg", e.target_deg, 0, 360);
       c.number(t, "rate_hz", e.rate_hz, 0.1, 200);

@@ -172,7 +172,7 @@ void ClassroomRobot::run() {
         latest_ = row;
         ++sequence_;
         changed_.notify_all();
-      });
+      }, /*keep_rows=*/false);
       if (!writer) {
         std::lock_guard lock{mutex_};
         state_ = RobotState::Faulted;

@@ -46,6 +46,7 @@ struct ExperimentConfig {
   std::uint8_t compass_port = 0;
   double keepalive_every_s = 5.0;
   int max_consecutive_timeouts = 3;
+  bool record_lateness = true;  // every cycle's lateness in the run's report (a service keeps none)
 
   double period_s() const { return 1.0 / rate_hz; }
   bool uses_compass() const {

@@ -20,7 +20,7 @@ RunReport run_experiment(Experiment& experiment, Clock& clock, TelemetryWriter& 
       cfg.max_duration_s > 0 ? static_cast<std::uint64_t>(std::ceil(cfg.max_duration_s * cfg.rate_hz)) : 0;
   std::uint64_t limit = cfg.max_cycles;
   if (limit_by_time > 0 && (limit == 0 || limit_by_time < limit)) limit = limit_by_time;
-  report.lateness_ms.reserve(limit > 0 ? limit : 1 << 20);
+  if (cfg.record_lateness) report.lateness_ms.reserve(limit > 0 ? limit : 1 << 16);
   try {
     if (auto s = experiment.set_up(); !s) {
       report.failure = fmt::format("set-up failed: {}", s.error().message());
@@ -43,7 +43,7 @@ RunReport run_experiment(Experiment& experiment, Clock& clock, TelemetryWriter& 
         auto r = experiment.cycle(k, row);
         row.busy_ms = std::chrono::duration<double, std::milli>(clock.now() - woke).count();
         ++report.cycles;
-        report.lateness_ms.push_back(late_ms);
+        if (cfg.record_lateness) report.lateness_ms.push_back(late_ms);
         if (late_ms > 100.0 * cfg.period_s()) ++report.late_cycles;  // ms vs 10 % of the period
         telemetry.push(row);
         if (!r) {

@@ -41,15 +41,16 @@ bool TelemetryRing::try_pop(TelemetryRow& row) noexcept {
 }
 
 Result<std::unique_ptr<TelemetryWriter>, std::string> TelemetryWriter::open(const std::string& csv_path,
-                                                                             Progress progress) {
+                                                                             Progress progress, bool keep_rows) {
   std::unique_ptr<TelemetryWriter> w{new TelemetryWriter};
+  w->keep_rows_ = keep_rows;
   if (!csv_path.empty()) {
     w->csv_ = std::fopen(csv_path.c_str(), "w");
     if (w->csv_ == nullptr) return fmt::format("cannot write {}: {}", csv_path, std::strerror(errno));
     std::fprintf(w->csv_, "%s\n", kTelemetryHeader);
   }
   w->progress_ = std::move(progress);
-  w->rows_.reserve(1 << 16);
+  if (keep_rows) w->rows_.reserve(1 << 16);
   w->thread_ = std::thread{[p = w.get()] { p->run(); }};
   return w;
 }
@@ -68,7 +69,7 @@ void TelemetryWriter::run() {
     bool any = false;
     while (ring_.try_pop(row)) {
       any = true;
-      rows_.push_back(row);
+      if (keep_rows_) rows_.push_back(row);
       if (csv_) {
         const auto line = format_row(row);
         std::fwrite(line.data(), 1, line.size(), csv_);

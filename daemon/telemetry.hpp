@@ -71,7 +71,10 @@ class TelemetryWriter {
 
   // Opens the CSV (and writes its header) before the run starts, so that a bad path fails
   // the run before any motor moves.
-  static Result<std::unique_ptr<TelemetryWriter>, std::string> open(const std::string& csv_path, Progress progress);
+  // keep_rows: keep every row for the summary (a run); a long-running service keeps none,
+  // so that its memory stays flat.
+  static Result<std::unique_ptr<TelemetryWriter>, std::string> open(const std::string& csv_path, Progress progress,
+                                                                     bool keep_rows = true);
   ~TelemetryWriter();
 
   // From the control cycle: never blocks unless the writer is a full ring behind.
@@ -86,6 +89,7 @@ class TelemetryWriter {
   std::FILE* csv_ = nullptr;
   Progress progress_;
   std::vector<TelemetryRow> rows_;
+  bool keep_rows_ = true;
   std::atomic<bool> done_{false};
   std::thread thread_;
   bool finished_ = false;
