@@ -38,3 +38,34 @@ configure_file(${PROJECT_SOURCE_DIR}/scripts/nxtloopd.service ${CMAKE_CURRENT_BI
 install(FILES ${CMAKE_CURRENT_BINARY_DIR}/nxtloopd.service DESTINATION lib/systemd/system)
 install(FILES ${PROJECT_SOURCE_DIR}/scripts/70-lego-nxt.rules DESTINATION lib/udev/rules.d)
 install(FILES ${PROJECT_SOURCE_DIR}/daemon/examples/classroom.toml DESTINATION ${CMAKE_INSTALL_DATADIR}/nxtloop/examples)
+
+# The dashboard: our page, and uPlot fetched from the npm registry at build time (vendored
+# into the build tree, never committed).
+find_program(NPM_EXECUTABLE npm REQUIRED)
+set(UPLOT_VERSION 1.6.32)
+set(dashboard_dir ${CMAKE_CURRENT_BINARY_DIR}/dashboard)
+set(npm_dir ${CMAKE_CURRENT_BINARY_DIR}/npm)
+file(MAKE_DIRECTORY ${npm_dir} ${dashboard_dir}/vendor)
+add_custom_command(
+  OUTPUT ${dashboard_dir}/vendor/uPlot.iife.min.js ${dashboard_dir}/vendor/uPlot.min.css
+  COMMAND ${CMAKE_COMMAND} -E make_directory ${dashboard_dir}/vendor ${npm_dir}
+  COMMAND ${NPM_EXECUTABLE} pack uplot@${UPLOT_VERSION} --silent --pack-destination ${npm_dir}
+  COMMAND ${CMAKE_COMMAND} -E tar xzf ${npm_dir}/uplot-${UPLOT_VERSION}.tgz
+  COMMAND ${CMAKE_COMMAND} -E copy ${npm_dir}/package/dist/uPlot.iife.min.js ${npm_dir}/package/dist/uPlot.min.css
+          ${npm_dir}/package/LICENSE ${dashboard_dir}/vendor/
+  WORKING_DIRECTORY ${npm_dir}
+  COMMENT "Fetching uPlot ${UPLOT_VERSION} from the npm registry"
+  VERBATIM)
+set(dashboard_sources index.html dashboard.js dashboard.css)
+set(dashboard_outputs)
+foreach(f IN LISTS dashboard_sources)
+  add_custom_command(OUTPUT ${dashboard_dir}/${f}
+    COMMAND ${CMAKE_COMMAND} -E copy ${CMAKE_CURRENT_SOURCE_DIR}/dashboard/${f} ${dashboard_dir}/${f}
+    DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/dashboard/${f} VERBATIM)
+  list(APPEND dashboard_outputs ${dashboard_dir}/${f})
+endforeach()
+add_custom_target(dashboard ALL DEPENDS ${dashboard_outputs} ${dashboard_dir}/vendor/uPlot.iife.min.js)
+add_dependencies(nxtloopd dashboard)
+target_compile_definitions(nxtloop_daemon PRIVATE NXTLOOP_BUILD_DASHBOARD="${dashboard_dir}"
+  NXTLOOP_INSTALLED_DASHBOARD="${CMAKE_INSTALL_FULL_DATADIR}/nxtloop/dashboard")
+install(DIRECTORY ${dashboard_dir}/ DESTINATION ${CMAKE_INSTALL_DATADIR}/nxtloop/dashboard)

@@ -5,6 +5,10 @@
 #include <httplib.h>
 
 #include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
 #include <nlohmann/json.hpp>
 
 namespace nxtloop::daemon {
@@ -73,6 +77,12 @@ std::optional<std::string> finite(const json& body, const char* key, double& out
 
 }  // namespace
 
+std::string dashboard_dir() {
+  if (const char* env = std::getenv("NXTLOOP_DASHBOARD")) return env;
+  if (std::filesystem::exists(NXTLOOP_INSTALLED_DASHBOARD "/index.html")) return NXTLOOP_INSTALLED_DASHBOARD;
+  return NXTLOOP_BUILD_DASHBOARD;
+}
+
 bool constant_time_equal(const std::string& a, const std::string& b) {
   if (a.size() != b.size()) return false;
   unsigned char diff = 0;
@@ -85,13 +95,25 @@ HttpApi::HttpApi(const ServerSettings& settings, std::vector<std::unique_ptr<Cla
   auto& s = *server_;
   s.set_payload_max_length(16 * 1024);
   s.set_pre_routing_handler([this](const httplib::Request& req, httplib::Response& res) {
-    if (settings_.token.empty()) return httplib::Server::HandlerResponse::Unhandled;
+    // The page and its scripts hold no data: they load without the token, the API asks for it.
+    const bool page = req.path == "/" || req.path.rfind("/static/", 0) == 0;
+    if (settings_.token.empty() || page) return httplib::Server::HandlerResponse::Unhandled;
     const auto auth = req.get_header_value("Authorization");
     if (!constant_time_equal(auth, "Bearer " + settings_.token)) {
       error(res, 401, "this server needs \"Authorization: Bearer <token>\"");
       return httplib::Server::HandlerResponse::Handled;
     }
     return httplib::Server::HandlerResponse::Unhandled;
+  });
+
+  const std::string dir = dashboard_dir();
+  s.set_mount_point("/static", dir);
+  s.Get("/", [dir](const httplib::Request&, httplib::Response& res) {
+    std::ifstream f{dir + "/index.html"};
+    if (!f) return error(res, 500, "the dashboard is not installed (" + dir + ")");
+    std::stringstream page;
+    page << f.rdbuf();
+    res.set_content(page.str(), "text/html; charset=utf-8");
   });
 
   s.Get("/api/robots", [this](const httplib::Request&, httplib::Response& res) {

@@ -89,3 +89,8 @@ find_package(nlohmann_json REQUIRED)
 pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
 nxtloop_test(classroom_tests daemon/classroom_test.cpp)
 target_link_libraries(classroom_tests PRIVATE nlohmann_json::nlohmann_json PkgConfig::HTTPLIB)
+
+# The dashboard in headless Chromium.
+nxtloop_test(dashboard_tests daemon/dashboard_chromium_test.cpp)
+target_compile_definitions(dashboard_tests PRIVATE NXTLOOPD_BIN="$<TARGET_FILE:nxtloopd>")
+add_dependencies(dashboard_tests nxtloopd)
