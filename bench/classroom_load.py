@@ -47,9 +47,13 @@ def run(build, robots, rate, seconds):
             time.sleep(2)  # connect and start
             t0, c0, m0 = time.time(), cpu_seconds(d.pid), rss_mb(d.pid)
             polls = 0
+            next_report = t0 + 60
             while time.time() - t0 < seconds:
                 json.load(urllib.request.urlopen(base + "/api/robots"))
                 polls += 1
+                if time.time() >= next_report:
+                    print(f"  {time.time() - t0:5.0f} s: RSS {rss_mb(d.pid):.1f} MB", flush=True)
+                    next_report += 60
                 time.sleep(0.1)
             elapsed, cpu, m1 = time.time() - t0, cpu_seconds(d.pid) - c0, rss_mb(d.pid)
             metrics = urllib.request.urlopen(base + "/metrics").read().decode()

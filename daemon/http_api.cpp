@@ -90,6 +90,13 @@ bool constant_time_equal(const std::string& a, const std::string& b) {
   return diff == 0;
 }
 
+// The robot a path names, or a 404 answered.
+ClassroomRobot* HttpApi::robot_or_404(const httplib::Request& req, httplib::Response& res) {
+  auto* r = find(req.matches[1]);
+  if (r == nullptr) error(res, 404, fmt::format("no robot named '{}'", std::string{req.matches[1]}));
+  return r;
+}
+
 HttpApi::HttpApi(const ServerSettings& settings, std::vector<std::unique_ptr<ClassroomRobot>>& robots)
     : settings_(settings), robots_(robots), server_(std::make_unique<httplib::Server>()) {
   auto& s = *server_;
@@ -122,13 +129,13 @@ HttpApi::HttpApi(const ServerSettings& settings, std::vector<std::unique_ptr<Cla
     ok(res, all);
   });
   s.Get(R"(/api/robots/([^/]+))", [this](const httplib::Request& req, httplib::Response& res) {
-    auto* r = find(req.matches[1]);
-    if (!r) return error(res, 404, fmt::format("no robot named '{}'", std::string{req.matches[1]}));
+    auto* r = robot_or_404(req, res);
+    if (!r) return;
     ok(res, robot_json(r->snapshot()));
   });
   s.Post(R"(/api/robots/([^/]+)/(start|stop))", [this](const httplib::Request& req, httplib::Response& res) {
-    auto* r = find(req.matches[1]);
-    if (!r) return error(res, 404, fmt::format("no robot named '{}'", std::string{req.matches[1]}));
+    auto* r = robot_or_404(req, res);
+    if (!r) return;
     if (req.matches[2] == "start") {
       r->start();
     } else {
@@ -137,8 +144,8 @@ HttpApi::HttpApi(const ServerSettings& settings, std::vector<std::unique_ptr<Cla
     ok(res);
   });
   s.Post(R"(/api/robots/([^/]+)/setpoint)", [this](const httplib::Request& req, httplib::Response& res) {
-    auto* r = find(req.matches[1]);
-    if (!r) return error(res, 404, fmt::format("no robot named '{}'", std::string{req.matches[1]}));
+    auto* r = robot_or_404(req, res);
+    if (!r) return;
     const json body = json::parse(req.body, nullptr, false);
     if (body.is_discarded() || !body.is_object()) return error(res, 400, "the body must be a JSON object");
     if (body.contains("target_deg") == body.contains("waypoints")) {
@@ -167,8 +174,8 @@ HttpApi::HttpApi(const ServerSettings& settings, std::vector<std::unique_ptr<Cla
     ok(res);
   });
   s.Post(R"(/api/robots/([^/]+)/gains)", [this](const httplib::Request& req, httplib::Response& res) {
-    auto* r = find(req.matches[1]);
-    if (!r) return error(res, 404, fmt::format("no robot named '{}'", std::string{req.matches[1]}));
+    auto* r = robot_or_404(req, res);
+    if (!r) return;
     const json body = json::parse(req.body, nullptr, false);
     if (body.is_discarded() || !body.is_object()) return error(res, 400, "the body must be a JSON object");
     double ge = 0, gr = 0, gu = 0;
@@ -179,8 +186,8 @@ HttpApi::HttpApi(const ServerSettings& settings, std::vector<std::unique_ptr<Cla
     ok(res);
   });
   s.Get(R"(/api/robots/([^/]+)/telemetry)", [this](const httplib::Request& req, httplib::Response& res) {
-    auto* r = find(req.matches[1]);
-    if (!r) return error(res, 404, fmt::format("no robot named '{}'", std::string{req.matches[1]}));
+    auto* r = robot_or_404(req, res);
+    if (!r) return;
     res.set_header("Cache-Control", "no-cache");
     auto seq = std::make_shared<std::uint64_t>(0);
     auto last = std::make_shared<std::chrono::steady_clock::time_point>();

@@ -21,6 +21,8 @@
 
 namespace httplib {
 class Server;
+struct Request;
+struct Response;
 }
 
 namespace nxtloop::daemon {
@@ -37,6 +39,7 @@ class HttpApi {
 
  private:
   ClassroomRobot* find(const std::string& name);
+  ClassroomRobot* robot_or_404(const httplib::Request& req, httplib::Response& res);
   ServerSettings settings_;
   std::vector<std::unique_ptr<ClassroomRobot>>& robots_;
   std::unique_ptr<httplib::Server> server_;

@@ -4,14 +4,13 @@
 
 #include "protocol/hitechnic_compass.hpp"
 #include "tests/support/fake_i2c_brick.hpp"
-#include "tests/support/manual_clock.hpp"
+#include "sim/sim_clock.hpp"
 
 namespace nxtloop::protocol {
 namespace {
 
 using testing::Bytes;
 using testing::FakeI2cBrick;
-using testing::ManualClock;
 using testing::ScriptedLink;
 
 struct Rig {
@@ -19,7 +18,7 @@ struct Rig {
   FakeI2cBrick brick;
   ScriptedLink link;
   BrickClient client;
-  ManualClock clock;
+  sim::SimClock clock;  // time moves only when the driver waits
   HiTechnicCompass compass;
 };
 
