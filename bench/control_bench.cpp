@@ -71,8 +71,8 @@ void BM_FuzzyliteEngine(benchmark::State& state) {
 }
 BENCHMARK(BM_FuzzyliteEngine)->Unit(benchmark::kMillisecond);
 
-void BM_OdometryUpdate(benchmark::State& state) {
-  Odometry odo{RobotGeometry{}, OdometryIntegration::Midpoint};
+void odometry_update(benchmark::State& state, OdometryIntegration integration) {
+  Odometry odo{RobotGeometry{}, integration};
   double l = 3, r = 5;
   for (auto _ : state) {
     odo.update(l, r);
@@ -81,18 +81,9 @@ void BM_OdometryUpdate(benchmark::State& state) {
   }
   state.SetItemsProcessed(state.iterations());
 }
+void BM_OdometryUpdate(benchmark::State& s) { odometry_update(s, OdometryIntegration::Midpoint); }
+void BM_OdometryUpdateExactArc(benchmark::State& s) { odometry_update(s, OdometryIntegration::ExactArc); }
 BENCHMARK(BM_OdometryUpdate);
-
-void BM_OdometryUpdateExactArc(benchmark::State& state) {
-  Odometry odo{RobotGeometry{}, OdometryIntegration::ExactArc};
-  double l = 3, r = 5;
-  for (auto _ : state) {
-    odo.update(l, r);
-    benchmark::DoNotOptimize(odo.pose());
-    l = -l;
-  }
-  state.SetItemsProcessed(state.iterations());
-}
 BENCHMARK(BM_OdometryUpdateExactArc);
 
 }  // namespace

@@ -2,12 +2,9 @@
 #include "daemon/fuzzy_commands.hpp"
 
 #include <fmt/format.h>
-#include <sys/stat.h>
-#include <sys/wait.h>
 
 #include <cctype>
 #include <charconv>
-#include <cstdlib>
 #include <fstream>
 
 #include "control/fuzzy_pd_export.hpp"

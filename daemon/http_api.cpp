@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
+#include <optional>
 #include <fstream>
 #include <sstream>
 #include <nlohmann/json.hpp>
@@ -73,6 +74,16 @@ std::optional<std::string> finite(const json& body, const char* key, double& out
   out = v.get<double>();
   if (!std::isfinite(out) || out < lo || out > hi) return fmt::format("\"{}\" must be in [{}, {}]", key, lo, hi);
   return std::nullopt;
+}
+
+// The request body as a JSON object, or nullopt with the 400 answered.
+std::optional<json> object_body(const httplib::Request& req, httplib::Response& res) {
+  json body = json::parse(req.body, nullptr, false);
+  if (body.is_discarded() || !body.is_object()) {
+    error(res, 400, "the body must be a JSON object");
+    return std::nullopt;
+  }
+  return body;
 }
 
 }  // namespace
@@ -146,8 +157,9 @@ HttpApi::HttpApi(const ServerSettings& settings, std::vector<std::unique_ptr<Cla
   s.Post(R"(/api/robots/([^/]+)/setpoint)", [this](const httplib::Request& req, httplib::Response& res) {
     auto* r = robot_or_404(req, res);
     if (!r) return;
-    const json body = json::parse(req.body, nullptr, false);
-    if (body.is_discarded() || !body.is_object()) return error(res, 400, "the body must be a JSON object");
+    const auto parsed = object_body(req, res);
+    if (!parsed) return;
+    const json& body = *parsed;
     if (body.contains("target_deg") == body.contains("waypoints")) {
       return error(res, 400, "give either \"target_deg\" or \"waypoints\"");
     }
@@ -176,8 +188,9 @@ HttpApi::HttpApi(const ServerSettings& settings, std::vector<std::unique_ptr<Cla
   s.Post(R"(/api/robots/([^/]+)/gains)", [this](const httplib::Request& req, httplib::Response& res) {
     auto* r = robot_or_404(req, res);
     if (!r) return;
-    const json body = json::parse(req.body, nullptr, false);
-    if (body.is_discarded() || !body.is_object()) return error(res, 400, "the body must be a JSON object");
+    const auto parsed = object_body(req, res);
+    if (!parsed) return;
+    const json& body = *parsed;
     double ge = 0, gr = 0, gu = 0;
     for (auto [key, out] : {std::pair{"ge", &ge}, std::pair{"gr", &gr}, std::pair{"gu", &gu}}) {
       if (auto why = finite(body, key, *out, -1e6, 1e6)) return error(res, 400, *why);

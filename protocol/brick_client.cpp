@@ -54,23 +54,14 @@ Result<std::span<const std::uint8_t>> BrickClient::next_reply(std::uint8_t opcod
   }
 }
 
+// A name over 19 characters fills all 20 bytes, and StartProgram::invalid refuses it.
 Result<void> BrickClient::start_program(std::string_view file_name, ReplyRequest reply) {
-  if (!FileName::fits(file_name, true)) {
-    Error e = make_error(Errc::InvalidArgument, "file name is at most 19 characters");
-    e.opcode = static_cast<std::uint8_t>(Opcode::StartProgram);
-    return e;
-  }
   return ack(StartProgram{FileName::from(file_name)}, reply);
 }
 
 Result<void> BrickClient::stop_program(ReplyRequest reply) { return ack(StopProgram{}, reply); }
 
 Result<void> BrickClient::play_sound_file(std::string_view file_name, bool loop, ReplyRequest reply) {
-  if (!FileName::fits(file_name, true)) {
-    Error e = make_error(Errc::InvalidArgument, "file name is at most 19 characters");
-    e.opcode = static_cast<std::uint8_t>(Opcode::PlaySoundFile);
-    return e;
-  }
   return ack(PlaySoundFile{loop, FileName::from(file_name)}, reply);
 }
 

@@ -8,8 +8,6 @@
 namespace nxtloop::protocol {
 namespace {
 
-Error compass_error(Errc code, const char* detail) { return make_error(code, detail); }
-
 std::string trimmed(const LsData& d) {
   std::string s(reinterpret_cast<const char*>(d.data.data.data()), d.data.size);
   while (!s.empty() && (s.back() == ' ' || s.back() == '\0')) s.pop_back();
@@ -70,7 +68,7 @@ Result<LsData> HiTechnicCompass::poll_read(std::uint8_t expected_count) {
     auto data = client_.ls_read(options_.port);
     if (data) {
       if (data->data.size != expected_count) {
-        Error e = compass_error(Errc::BadField, "the I2C read returned another byte count than asked");
+        Error e = make_error(Errc::BadField, "the I2C read returned another byte count than asked");
         e.opcode = static_cast<std::uint8_t>(Opcode::LsRead);
         e.expected = expected_count;
         e.actual = data->data.size;
@@ -80,7 +78,7 @@ Result<LsData> HiTechnicCompass::poll_read(std::uint8_t expected_count) {
     }
     if (!data.error().is_status(Status::PendingCommunication)) return data.error();
     if (polls_ >= options_.max_polls || clock_.now() >= deadline) {
-      Error e = compass_error(Errc::Timeout, "the I2C transaction stayed pending past its budget");
+      Error e = make_error(Errc::Timeout, "the I2C transaction stayed pending past its budget");
       e.opcode = static_cast<std::uint8_t>(Opcode::LsRead);
       return e;
     }
@@ -96,7 +94,7 @@ Result<void> HiTechnicCompass::wait_idle() {
     if (status) return {};
     if (!status.error().is_status(Status::PendingCommunication)) return status.error();
     if (polls >= options_.max_polls || clock_.now() >= deadline) {
-      Error e = compass_error(Errc::Timeout, "the I2C write stayed pending past its budget");
+      Error e = make_error(Errc::Timeout, "the I2C write stayed pending past its budget");
       e.opcode = static_cast<std::uint8_t>(Opcode::LsGetStatus);
       return e;
     }
@@ -128,10 +126,10 @@ Result<CompassIdentity> HiTechnicCompass::identify() {
   id.manufacturer = trimmed(*maker);
   id.sensor_type = trimmed(*type);
   if (!iequals(id.manufacturer, "HiTechnc")) {
-    return compass_error(Errc::NotACompass, "the sensor on the port is not made by HiTechnic");
+    return make_error(Errc::NotACompass, "the sensor on the port is not made by HiTechnic");
   }
   if (!iequals(id.sensor_type, "Compass")) {
-    return compass_error(Errc::NotACompass, "the HiTechnic sensor on the port is not a compass");
+    return make_error(Errc::NotACompass, "the HiTechnic sensor on the port is not a compass");
   }
   return id;
 }
@@ -174,7 +172,7 @@ Result<void> HiTechnicCompass::stop_calibration() {
   auto mode = read_registers(hitechnic::kMode, 1);
   if (!mode) return mode.error();
   if (mode->data.data[0] == hitechnic::kModeCalibrationFailed) {
-    return compass_error(Errc::CalibrationFailed,
+    return make_error(Errc::CalibrationFailed,
                          "turn the robot slowly and evenly through at least one and a half turns, "
                          "away from metal and motors, then try again");
   }

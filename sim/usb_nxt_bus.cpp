@@ -268,6 +268,13 @@ std::string nxt_usb_descriptors_hex() {
 
 UsbNxtBus::UsbNxtBus() : impl_(std::make_unique<Impl>()) {}
 
+Result<std::unique_ptr<UsbNxtBus>, std::string> UsbNxtBus::with_testbed() {
+  std::unique_ptr<UsbNxtBus> bus{new UsbNxtBus};
+  bus->impl_->testbed = umockdev_testbed_new();
+  if (bus->impl_->testbed == nullptr) return std::string{"umockdev could not create a testbed"};
+  return bus;
+}
+
 UsbNxtBus::~UsbNxtBus() {
   for (auto& d : impl_->devices) {
     if (d.handler) {
@@ -288,10 +295,7 @@ Result<std::unique_ptr<UsbNxtBus>, std::string> UsbNxtBus::create() {
                        "package umockdev (libumockdev0) and run under umockdev-wrapper, or with "
                        "LD_PRELOAD=libumockdev-preload.so"};
   }
-  std::unique_ptr<UsbNxtBus> bus{new UsbNxtBus};
-  bus->impl_->testbed = umockdev_testbed_new();
-  if (bus->impl_->testbed == nullptr) return std::string{"umockdev could not create a testbed"};
-  return bus;
+  return with_testbed();
 }
 
 std::string umockdev_preload_path() {
@@ -308,10 +312,7 @@ Result<std::unique_ptr<UsbNxtBus>, std::string> UsbNxtBus::create_for_children()
     return std::string{"umockdev's preload library (libumockdev-preload.so.0) is not installed: "
                        "apt-get install umockdev (or run scripts/setup)"};
   }
-  std::unique_ptr<UsbNxtBus> bus{new UsbNxtBus};
-  bus->impl_->testbed = umockdev_testbed_new();
-  if (bus->impl_->testbed == nullptr) return std::string{"umockdev could not create a testbed"};
-  return bus;
+  return with_testbed();
 }
 
 std::vector<std::string> UsbNxtBus::child_environment() const {

@@ -47,6 +47,7 @@ class UsbNxtBus {
 
  private:
   UsbNxtBus();
+  static Result<std::unique_ptr<UsbNxtBus>, std::string> with_testbed();
   std::unique_ptr<Impl> impl_;
 };
 
