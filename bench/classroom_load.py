@@ -31,7 +31,7 @@ def metric_sum(text, name):
     return sum(float(m.group(1)) for m in re.finditer(rf"^{name}{{[^}}]*}} (\S+)$", text, re.M))
 
 
-def run(build, robots, rate, seconds):
+def run(build, robots, rate, seconds, poll_ms):
     with tempfile.TemporaryDirectory() as tmp:
         cfg = os.path.join(tmp, "load.toml")
         with open(cfg, "w") as f:
@@ -49,12 +49,13 @@ def run(build, robots, rate, seconds):
             polls = 0
             next_report = t0 + 60
             while time.time() - t0 < seconds:
-                json.load(urllib.request.urlopen(base + "/api/robots"))
-                polls += 1
+                if poll_ms > 0:
+                    json.load(urllib.request.urlopen(base + "/api/robots"))
+                    polls += 1
                 if time.time() >= next_report:
                     print(f"  {time.time() - t0:5.0f} s: RSS {rss_mb(d.pid):.1f} MB", flush=True)
                     next_report += 60
-                time.sleep(0.1)
+                time.sleep(poll_ms / 1000 if poll_ms > 0 else 0.5)
             elapsed, cpu, m1 = time.time() - t0, cpu_seconds(d.pid) - c0, rss_mb(d.pid)
             metrics = urllib.request.urlopen(base + "/metrics").read().decode()
             cycles = metric_sum(metrics, "nxtloop_cycles_total")
@@ -73,9 +74,10 @@ def main():
     ap.add_argument("--robots", type=int, nargs="+", default=[8, 32, 64])
     ap.add_argument("--rate", type=float, default=20)
     ap.add_argument("--seconds", type=float, default=60)
+    ap.add_argument("--poll-ms", type=float, default=100, help="GET /api/robots every this many ms (0: never)")
     a = ap.parse_args()
     for n in a.robots:
-        run(a.build, n, a.rate, a.seconds)
+        run(a.build, n, a.rate, a.seconds, a.poll_ms)
 
 
 if __name__ == "__main__":

@@ -163,7 +163,12 @@ void ClassroomRobot::run() {
         stop_run_ = 0;
       }
       changed_.notify_all();
-      auto writer = TelemetryWriter::open(csv_, [this](const TelemetryRow& row) {
+      TelemetryWriter* live = nullptr;  // set before the first row
+      auto writer = TelemetryWriter::open(csv_, [this, &live](const TelemetryRow& row) {
+        // A dashboard streaming this robot wants 20 rows a second; nobody watching, the
+        // writer wakes once a second (each wake-up is two context switches).
+        live->set_wake_interval(viewers_.load(std::memory_order_relaxed) > 0 ? kStreamWakeSeconds
+                                                                             : kUnwatchedWakeSeconds);
         ++metrics_.cycles;
         metrics_.replies += row.replies;
         metrics_.skipped_deadlines += row.skipped;
@@ -177,6 +182,7 @@ void ClassroomRobot::run() {
         ++sequence_;
         changed_.notify_all();
       }, /*keep_rows=*/false);
+      if (writer) live = writer->get();
       if (!writer) {
         std::lock_guard lock{mutex_};
         state_ = RobotState::Faulted;

@@ -73,6 +73,15 @@ class ClassroomRobot {
   const std::string& name() const { return settings_.name; }
   RobotMetrics& metrics() { return metrics_; }
 
+  // A telemetry stream (the dashboard's) is open / closed: while any is, the robot's rows
+  // reach the API 20 times a second; while none is, once a second (/metrics and the
+  // robot's latest row are then up to a second old: the writer's wake-ups are most of
+  // what an idle robot costs the host, bench/README.md).
+  void add_viewer() { viewers_.fetch_add(1, std::memory_order_relaxed); }
+  void remove_viewer() { viewers_.fetch_sub(1, std::memory_order_relaxed); }
+  static constexpr double kStreamWakeSeconds = 0.05;
+  static constexpr double kUnwatchedWakeSeconds = 1.0;
+
   // Waits until a row newer than `after` exists (or the timeout); returns it.
   std::optional<TelemetryRow> wait_row(std::uint64_t after_sequence, std::chrono::milliseconds timeout,
                                        std::uint64_t& sequence) const;
@@ -96,6 +105,7 @@ class ClassroomRobot {
   bool want_run_ = false;
   bool shutting_down_ = false;
   std::atomic<int> stop_run_{0};
+  std::atomic<int> viewers_{0};
   std::thread thread_;
 };
 

@@ -228,6 +228,7 @@ HttpApi::HttpApi(const ServerSettings& settings, std::vector<std::unique_ptr<Cla
     res.set_header("Cache-Control", "no-cache");
     auto seq = std::make_shared<std::uint64_t>(0);
     auto last = std::make_shared<std::chrono::steady_clock::time_point>();
+    r->add_viewer();  // the releaser below, called however the stream ends, removes it
     res.set_chunked_content_provider("text/event-stream", [r, seq, last](std::size_t, httplib::DataSink& sink) {
       // At most 20 events a second, whatever the robot's rate.
       const auto next = *last + std::chrono::milliseconds{50};
@@ -241,7 +242,7 @@ HttpApi::HttpApi(const ServerSettings& settings, std::vector<std::unique_ptr<Cla
         *last = std::chrono::steady_clock::now();
       }
       return sink.write(chunk.data(), chunk.size());
-    });
+    }, [r](bool) { r->remove_viewer(); });
   });
   s.Get("/metrics", [this](const httplib::Request&, httplib::Response& res) {
     std::string out;

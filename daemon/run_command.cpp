@@ -129,6 +129,14 @@ std::string summarize(const ExperimentConfig& cfg, const std::vector<TelemetryRo
   if (cfg.uses_compass()) {
     s += fmt::format("stale samples    {} of {} cycles used the previous compass reading\n", report.stale_samples, n);
   }
+  if (report.host.cycles > 0) {
+    const auto& h = report.host;
+    const double c = static_cast<double>(h.cycles);
+    s += fmt::format("host cost        {:.0f} us CPU a cycle (user + system, whole process), {:.2f} voluntary and {:.2f} "
+                     "involuntary context switches a cycle; cycles {} to {}, start-up left out\n",
+                     h.cpu_us_per_cycle(), h.voluntary_switches / c, h.involuntary_switches / c,
+                     HostCost::kHostCostWarmup, HostCost::kHostCostWarmup + h.cycles);
+  }
   if (report.helper) {
     std::vector<double> link, dt;
     for (const auto& r : rows) {

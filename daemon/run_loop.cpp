@@ -3,6 +3,9 @@
 
 #include <fmt/format.h>
 
+#include <sys/resource.h>
+#include <time.h>
+
 #include <chrono>
 #include <exception>
 
@@ -10,6 +13,20 @@ namespace nxtloop::daemon {
 
 using protocol::Clock;
 using protocol::Errc;
+
+namespace {
+
+// The process's CPU and context switches so far (all threads).
+HostCost process_cost_now() noexcept {
+  HostCost c;
+  timespec ts{};
+  if (::clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts) == 0) c.cpu_s = static_cast<double>(ts.tv_sec) + 1e-9 * ts.tv_nsec;
+  rusage u{};
+  if (::getrusage(RUSAGE_SELF, &u) == 0) c.voluntary_switches = u.ru_nvcsw, c.involuntary_switches = u.ru_nivcsw;
+  return c;
+}
+
+}  // namespace
 
 RunReport run_experiment(Experiment& experiment, Clock& clock, TelemetryWriter& telemetry,
                          const std::atomic<int>& stop_signal, const std::function<void(const Experiment&)>& on_ready) {
@@ -37,8 +54,10 @@ RunReport run_experiment(Experiment& experiment, Clock& clock, TelemetryWriter& 
       experiment.set_time_origin(start);
       int consecutive_timeouts = 0;
       std::uint64_t slot = 0;  // the deadline's index: start + slot * period
+      HostCost host_from;      // at the start of cycle kHostCostWarmup
       for (std::uint64_t k = 0; cfg.max_cycles == 0 || k < cfg.max_cycles; ++k) {
         if (slots_by_time > 0 && slot >= slots_by_time) break;
+        if (k == HostCost::kHostCostWarmup) host_from = process_cost_now();
         if (const int sig = stop_signal.load(); sig != 0) {
           report.signal = sig;
           break;
@@ -90,6 +109,13 @@ RunReport run_experiment(Experiment& experiment, Clock& clock, TelemetryWriter& 
         }
         consecutive_timeouts = 0;
         if (experiment.finished()) break;
+      }
+      if (report.cycles > HostCost::kHostCostWarmup) {
+        const auto to = process_cost_now();
+        report.host.cycles = report.cycles - HostCost::kHostCostWarmup;
+        report.host.cpu_s = to.cpu_s - host_from.cpu_s;
+        report.host.voluntary_switches = to.voluntary_switches - host_from.voluntary_switches;
+        report.host.involuntary_switches = to.involuntary_switches - host_from.involuntary_switches;
       }
       report.stale_samples = experiment.stale_samples();
       report.helper = experiment.helper_active();

@@ -22,6 +22,20 @@
 
 namespace nxtloop::daemon {
 
+// What the whole process cost the host over the run's steady cycles (the first
+// kHostCostWarmup cycles and everything before them are left out: start-up, the link
+// probe, the first reads that fault pages in): CPU of every thread, user + system
+// (CLOCK_PROCESS_CPUTIME_ID), and context switches of every thread (getrusage RUSAGE_SELF),
+// as `top` and `time` see them. In a process that runs several experiments at once (the
+// classroom service) the figures are the process's, not one experiment's.
+struct HostCost {
+  static constexpr std::uint64_t kHostCostWarmup = 10;
+  std::uint64_t cycles = 0;  // cycles measured; 0: the run was too short to measure
+  double cpu_s = 0;
+  long voluntary_switches = 0, involuntary_switches = 0;
+  double cpu_us_per_cycle() const { return cycles ? 1e6 * cpu_s / static_cast<double>(cycles) : 0.0; }
+};
+
 struct RunReport {
   bool ok = false;
   std::string failure;   // what went wrong, one line, when !ok
@@ -40,6 +54,7 @@ struct RunReport {
   std::uint64_t helper_samples_lost = 0, helper_samples_skipped = 0, watchdog_samples = 0;
   bool motors_stopped = false;      // the stop was confirmed by the brick
   std::string stop_failure;         // why it could not be, if not
+  HostCost host;                    // the steady cycles' cost to the host
 };
 
 // Sets the experiment up, runs it until it finishes, reaches its limits, fails, or

@@ -36,7 +36,7 @@ std::string format_row(const TelemetryRow& r) {
 bool TelemetryRing::try_push(const TelemetryRow& row) noexcept {
   const auto tail = tail_.load(std::memory_order_relaxed);
   if (tail - head_.load(std::memory_order_acquire) == kCapacity) return false;
-  rows_[tail % kCapacity] = row;
+  std::memcpy(rows_[tail % kCapacity].bytes, &row, sizeof row);
   tail_.store(tail + 1, std::memory_order_release);
   return true;
 }
@@ -44,7 +44,7 @@ bool TelemetryRing::try_push(const TelemetryRow& row) noexcept {
 bool TelemetryRing::try_pop(TelemetryRow& row) noexcept {
   const auto head = head_.load(std::memory_order_relaxed);
   if (head == tail_.load(std::memory_order_acquire)) return false;
-  row = rows_[head % kCapacity];
+  std::memcpy(&row, rows_[head % kCapacity].bytes, sizeof row);
   head_.store(head + 1, std::memory_order_release);
   return true;
 }
@@ -90,7 +90,7 @@ void TelemetryWriter::push(const TelemetryRow& row) noexcept {
     wake_writer();  // a full ring: the writer must be running
     std::this_thread::yield();
   }
-  if (++unannounced_ >= kWakeRows || row.t_s - announced_t_s_ >= kWakeSeconds) {
+  if (++unannounced_ >= kWakeRows || row.t_s - announced_t_s_ >= wake_interval()) {
     announced_t_s_ = row.t_s;
     wake_writer();
   }

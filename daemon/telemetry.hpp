@@ -15,6 +15,7 @@
 #include <memory>
 #include <string>
 #include <thread>
+#include <type_traits>
 #include <vector>
 
 #include "protocol/result.hpp"
@@ -61,16 +62,24 @@ struct TelemetryRow {
 extern const char* const kTelemetryHeader;
 std::string format_row(const TelemetryRow& row);
 
-// A bounded single-producer single-consumer queue of rows.
+// A bounded single-producer single-consumer queue of rows. 1024 rows are 10 s at 100 Hz:
+// the writer is woken every few rows (TelemetryWriter), so the ring fills only if the
+// writer is stalled that long (a disk that does not answer). The rows are not touched
+// before they are pushed: a robot's ring costs memory as it is used, up to 1024 rows.
 class TelemetryRing {
  public:
-  static constexpr std::size_t kCapacity = 8192;
+  static constexpr std::size_t kCapacity = 1024;
+  TelemetryRing() : rows_{new Slot[kCapacity]} {}
   // False when full; the producer then waits (a row is never dropped).
   bool try_push(const TelemetryRow& row) noexcept;
   bool try_pop(TelemetryRow& row) noexcept;
 
  private:
-  std::array<TelemetryRow, kCapacity> rows_{};
+  struct Slot {
+    alignas(TelemetryRow) unsigned char bytes[sizeof(TelemetryRow)];  // uninitialised until pushed
+  };
+  static_assert(std::is_trivially_copyable_v<TelemetryRow>);
+  std::unique_ptr<Slot[]> rows_;
   alignas(64) std::atomic<std::size_t> head_{0};  // next to pop
   alignas(64) std::atomic<std::size_t> tail_{0};  // next to push
 };
@@ -90,12 +99,20 @@ class TelemetryWriter {
 
   // From the control cycle: never blocks unless the writer is a full ring behind, and
   // never allocates. The writer sleeps on a futex until the cycle wakes it, once per
-  // kWakeRows rows or kWakeSeconds of the rows' time, whichever comes first (a 100 Hz loop
-  // wakes it 20 times a second, a 1 Hz loop once a row), and the cycle makes the system
-  // call only when the writer does sleep.
+  // kWakeRows rows or wake_interval() of the rows' time, whichever comes first (by default
+  // every 25 rows at 100 Hz, every 5 at 20 Hz), and the cycle makes the system call
+  // only when the writer does sleep. Each wake-up is two context switches, which on this
+  // kind of machine cost more than the cycle's arithmetic: batching is what keeps the
+  // writer's share of a cycle small.
   void push(const TelemetryRow& row) noexcept;
-  static constexpr std::uint32_t kWakeRows = 8;
-  static constexpr double kWakeSeconds = 0.05;  // the dashboard's stream sends 20 rows a second
+  static constexpr std::uint32_t kWakeRows = 64;  // a sixteenth of the ring
+  // The default: a progress line refreshed four times a second.
+  static constexpr double kDefaultWakeSeconds = 0.25;
+  // How stale the progress callback's newest row may be, in the rows' time; from any
+  // thread (the classroom service shortens it while a dashboard streams the robot's rows,
+  // 20 a second, and lengthens it again when nobody watches).
+  void set_wake_interval(double seconds) noexcept { wake_seconds_.store(seconds, std::memory_order_relaxed); }
+  double wake_interval() const noexcept { return wake_seconds_.load(std::memory_order_relaxed); }
   // How many times the writer thread has woken to find rows (for the benchmarks).
   std::uint64_t wakeups() const noexcept { return wakeups_.load(std::memory_order_relaxed); }
   // Drains everything, flushes and closes the CSV; idempotent. Returns the kept rows.
@@ -114,6 +131,7 @@ class TelemetryWriter {
   std::atomic<std::uint32_t> wake_{0};
   std::atomic<bool> sleeping_{false};  // the writer is in (or entering) its futex wait
   std::atomic<std::uint64_t> wakeups_{0};
+  std::atomic<double> wake_seconds_{kDefaultWakeSeconds};
   // The cycle's side of the batching (only the cycle's thread touches these).
   std::uint32_t unannounced_ = 0;
   double announced_t_s_ = -1e300;

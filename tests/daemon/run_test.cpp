@@ -377,27 +377,58 @@ namespace nxtloop::daemon {
 namespace {
 
 // The telemetry writer sleeps until the cycle wakes it: once per TelemetryWriter::kWakeRows
-// rows or kWakeSeconds of the rows' time, never per row at 100 Hz, and every row is kept.
+// rows or wake_interval() of the rows' time, never per row, less often at lower rates, and
+// every row is kept.
 TEST(TelemetryWriter, WakesOnceABatchAndLosesNoRow) {
-  for (const double rate : {100.0, 20.0}) {
+  struct Case {
+    double rate, interval, most_per_row;
+  };
+  // By default (0.25 s): every 64 rows at 1 kHz, every 25 at 100 Hz, every 5 at 20 Hz; a
+  // dashboard watching (0.05 s): every row at 20 Hz; nobody watching the service (1 s):
+  // every 20 rows; at 1 Hz every row.
+  constexpr double kDefault = TelemetryWriter::kDefaultWakeSeconds;
+  for (const Case c : {Case{1000, kDefault, 1.0 / TelemetryWriter::kWakeRows}, Case{100, kDefault, 1.0 / 25},
+                       Case{20, kDefault, 1.0 / 5}, Case{20, 0.05, 1.0}, Case{20, 1.0, 1.0 / 20}, Case{1, 0.25, 1.0}}) {
     auto writer = TelemetryWriter::open("", {}, true);
     ASSERT_TRUE(writer.ok());
-    constexpr int kRows = 2000;
+    (*writer)->set_wake_interval(c.interval);
+    constexpr int kRows = 3000;  // about three rings' worth
     for (int i = 0; i < kRows; ++i) {
       TelemetryRow row;
       row.cycle = static_cast<std::uint64_t>(i);
-      row.t_s = i / rate;
+      row.t_s = i / c.rate;
       (*writer)->push(row);
       if (i % 50 == 0) std::this_thread::sleep_for(std::chrono::milliseconds{1});  // let it sleep now and then
     }
     const auto& rows = (*writer)->finish();
     ASSERT_EQ(rows.size(), static_cast<std::size_t>(kRows));
     for (int i = 0; i < kRows; ++i) EXPECT_EQ(rows[static_cast<std::size_t>(i)].cycle, static_cast<std::uint64_t>(i));
-    // At 100 Hz a batch is 5 rows (50 ms); at 20 Hz every row is 50 ms: one wake-up a row
-    // at most. The writer may also find rows without being woken (it had not slept yet).
+    // The writer may also find rows without being woken (it had not slept yet), so the
+    // wake-ups that found rows are at most the cycle's wakes plus the test's pauses.
     const double per_row = static_cast<double>((*writer)->wakeups()) / kRows;
-    EXPECT_LE(per_row, rate >= 100 ? 0.25 : 1.0) << rate << " Hz";
+    EXPECT_LE(per_row, c.most_per_row + 1.0 / 50) << c.rate << " Hz, every " << c.interval << " s";
   }
+}
+
+// A writer that cannot keep up (a stalled disk: here, a progress callback that sleeps)
+// fills the ring; the cycle then waits rather than dropping a row.
+TEST(TelemetryWriter, AFullRingWaitsAndDropsNothing) {
+  std::atomic<int> seen{0};
+  auto writer = TelemetryWriter::open("", [&](const TelemetryRow&) {
+    if (seen.fetch_add(1) == 0) std::this_thread::sleep_for(std::chrono::milliseconds{200});
+  }, true);
+  ASSERT_TRUE(writer.ok());
+  constexpr int kRows = static_cast<int>(TelemetryRing::kCapacity) * 3;
+  for (int i = 0; i < kRows; ++i) {
+    TelemetryRow row;
+    row.cycle = static_cast<std::uint64_t>(i);
+    row.t_s = i / 100.0;
+    (*writer)->push(row);
+  }
+  const auto& rows = (*writer)->finish();
+  ASSERT_EQ(rows.size(), static_cast<std::size_t>(kRows));
+  for (int i = 0; i < kRows; ++i) ASSERT_EQ(rows[static_cast<std::size_t>(i)].cycle, static_cast<std::uint64_t>(i));
+  EXPECT_EQ(seen.load(), kRows);
 }
 
 }  // namespace
