@@ -1,11 +1,25 @@
 #!/usr/bin/env python3
-"""Load figures for nxtloopd: N emulated robots at RATE Hz in one daemon, the API polled
-every 100 ms, for SECONDS seconds. Prints CPU use (share of one core), late cycles (from
-/metrics), and resident memory at the start and the end.
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""Load figures for nxtloopd: N emulated robots (orientation, in-process emulator, `usb`
+latency) at RATE Hz in one daemon, for SECONDS seconds after a 3 s start, the API polled
+every --poll-ms (0: never). Measured over that window:
+
+- CPU of the whole process (user + system, /proc/PID/stat), as a share of one core and
+  per robot cycle;
+- context switches per robot cycle (every thread's /proc/PID/task/*/status);
+- cycles, late cycles and the lateness histogram (differences of /metrics);
+- RSS at the start and the end, and per robot.
+
+Then, unless --no-floor, the bare timer beside it: build/bench/syscall_floor sleepers with
+N threads at the same rate, two waits a cycle (an emulated robot's cycle waits for its
+deadline and for its reply), for the same time: its lateness histogram in the same
+buckets, and its CPU.
 
 Usage: bench/classroom_load.py BUILD_DIR [--robots 8 32 64] [--rate 20] [--seconds 60]
+                               [--poll-ms 100] [--no-floor]
 """
 import argparse
+import glob
 import json
 import os
 import re
@@ -13,6 +27,8 @@ import subprocess
 import tempfile
 import time
 import urllib.request
+
+BUCKETS = ["0.5", "1", "2", "5", "10", "20", "50", "100", "+Inf"]
 
 
 def cpu_seconds(pid):
@@ -27,11 +43,41 @@ def rss_mb(pid):
     return 0.0
 
 
-def metric_sum(text, name):
-    return sum(float(m.group(1)) for m in re.finditer(rf"^{name}{{[^}}]*}} (\S+)$", text, re.M))
+def switches(pid):
+    v = iv = 0
+    for status in glob.glob(f"/proc/{pid}/task/*/status"):
+        try:
+            for line in open(status):
+                if line.startswith("voluntary_ctxt_switches:"):
+                    v += int(line.split()[1])
+                elif line.startswith("nonvoluntary_ctxt_switches:"):
+                    iv += int(line.split()[1])
+        except OSError:
+            pass  # a thread that ended meanwhile
+    return v, iv
 
 
-def run(build, robots, rate, seconds, poll_ms):
+def metrics(base):
+    text = urllib.request.urlopen(base + "/metrics").read().decode()
+
+    def total(name):
+        return sum(float(m.group(1)) for m in re.finditer(rf"^nxtloop_{name}{{[^}}]*}} (\S+)$", text, re.M))
+
+    hist = []
+    for le in BUCKETS:
+        hist.append(sum(float(m.group(1)) for m in re.finditer(
+            rf'^nxtloop_cycle_lateness_ms_bucket{{robot="[^"]*",le="{re.escape(le)}"}} (\S+)$', text, re.M)))
+    # cumulative -> per bucket
+    per = [hist[0]] + [hist[i] - hist[i - 1] for i in range(1, len(hist))]
+    return {"cycles": total("cycles_total"), "late": total("late_cycles_total"), "hist": per}
+
+
+def fmt_hist(per):
+    names = ["<=0.5", "<=1", "<=2", "<=5", "<=10", "<=20", "<=50", "<=100", ">100"]
+    return ", ".join(f"{n} ms {int(c)}" for n, c in zip(names, per))
+
+
+def run(build, robots, rate, seconds, poll_ms, floor):
     with tempfile.TemporaryDirectory() as tmp:
         cfg = os.path.join(tmp, "load.toml")
         with open(cfg, "w") as f:
@@ -44,8 +90,8 @@ def run(build, robots, rate, seconds, poll_ms):
         try:
             port = int(d.stdout.readline().split(":")[2].split("/")[0])
             base = f"http://127.0.0.1:{port}"
-            time.sleep(2)  # connect and start
-            t0, c0, m0 = time.time(), cpu_seconds(d.pid), rss_mb(d.pid)
+            time.sleep(3)  # connect and start; the writers publish once a second
+            t0, c0, m0, s0, k0 = time.time(), cpu_seconds(d.pid), rss_mb(d.pid), switches(d.pid), metrics(base)
             polls = 0
             next_report = t0 + 60
             while time.time() - t0 < seconds:
@@ -56,16 +102,28 @@ def run(build, robots, rate, seconds, poll_ms):
                     print(f"  {time.time() - t0:5.0f} s: RSS {rss_mb(d.pid):.1f} MB", flush=True)
                     next_report += 60
                 time.sleep(poll_ms / 1000 if poll_ms > 0 else 0.5)
-            elapsed, cpu, m1 = time.time() - t0, cpu_seconds(d.pid) - c0, rss_mb(d.pid)
-            metrics = urllib.request.urlopen(base + "/metrics").read().decode()
-            cycles = metric_sum(metrics, "nxtloop_cycles_total")
-            late = metric_sum(metrics, "nxtloop_late_cycles_total")
-            print(f"robots {robots:3d} at {rate} Hz, {elapsed:.0f} s, {polls} polls: CPU {100 * cpu / elapsed:.1f} % of a core, "
-                  f"late cycles {late:.0f} of {cycles:.0f} ({100 * late / max(cycles, 1):.2f} %), "
-                  f"RSS {m0:.1f} MB -> {m1:.1f} MB")
+            elapsed, cpu, m1, s1 = time.time() - t0, cpu_seconds(d.pid) - c0, rss_mb(d.pid), switches(d.pid)
+            time.sleep(1.1)  # the last second's rows reach /metrics
+            k1 = metrics(base)
+            cycles = k1["cycles"] - k0["cycles"]
+            late = k1["late"] - k0["late"]
+            hist = [b - a for a, b in zip(k0["hist"], k1["hist"])]
+            n = max(cycles, 1)
+            print(f"robots {robots:3d} at {rate:g} Hz, {elapsed:.0f} s, {polls} API polls: CPU {100 * cpu / elapsed:.1f} % "
+                  f"of a core, {1e6 * cpu / n:.1f} us a robot cycle; switches {(s1[0] - s0[0]) / n:.2f} voluntary, "
+                  f"{(s1[1] - s0[1]) / n:.2f} involuntary a cycle; RSS {m0:.1f} MB -> {m1:.1f} MB "
+                  f"({1024 * m1 / robots:.0f} KB a robot)", flush=True)
+            print(f"  lateness       {fmt_hist(hist)}; late (over 10 % of the period) {late:.0f} of {cycles:.0f}",
+                  flush=True)
         finally:
             d.terminate()
             d.wait(10)
+    if floor:
+        out = subprocess.run([os.path.join(build, "bench", "syscall_floor"), "sleepers", "--threads", str(robots),
+                              "--rate", f"{rate:g}", "--seconds", f"{seconds:g}", "--sleeps", "2"],
+                             stdout=subprocess.PIPE, text=True, check=True).stdout
+        for line in out.splitlines():
+            print("  " + line, flush=True)
 
 
 def main():
@@ -75,9 +133,12 @@ def main():
     ap.add_argument("--rate", type=float, default=20)
     ap.add_argument("--seconds", type=float, default=60)
     ap.add_argument("--poll-ms", type=float, default=100, help="GET /api/robots every this many ms (0: never)")
+    ap.add_argument("--no-floor", action="store_true", help="skip the bare timer run")
     a = ap.parse_args()
+    print(f"date {time.strftime('%Y-%m-%d %H:%M')}, {os.cpu_count()} cores; bench/classroom_load.py {a.build} "
+          f"--robots {' '.join(map(str, a.robots))} --rate {a.rate:g} --seconds {a.seconds:g} --poll-ms {a.poll_ms:g}")
     for n in a.robots:
-        run(a.build, n, a.rate, a.seconds, a.poll_ms)
+        run(a.build, n, a.rate, a.seconds, a.poll_ms, not a.no_floor)
 
 
 if __name__ == "__main__":

@@ -173,6 +173,9 @@ void ClassroomRobot::run() {
         metrics_.replies += row.replies;
         metrics_.skipped_deadlines += row.skipped;
         if (row.fresh == 0) ++metrics_.stale_samples;
+        // Late: over a tenth of the period, as run_experiment counts it (the run's report
+        // has the same count, but only when the run ends: /metrics counts as rows come).
+        if (row.late_ms > 0.1 * period_ms_.load(std::memory_order_relaxed)) ++metrics_.late_cycles;
         std::size_t b = 0;
         while (b < 8 && row.late_ms > RobotMetrics::kBuckets[b]) ++b;
         ++metrics_.buckets[b];
@@ -199,11 +202,11 @@ void ClassroomRobot::run() {
         // The API shows the rate in use: with rate_hz = "auto", the one the probe chose.
         std::lock_guard lock{mutex_};
         settings_.config.rate_hz = e.config().rate_hz;
+        period_ms_.store(1000.0 * e.config().period_s(), std::memory_order_relaxed);
         mode_note_ = e.mode_note();
         if (!e.rate_warning().empty()) last_error_ = "warning: " + e.rate_warning();
       });
       (*writer)->finish();
-      metrics_.late_cycles += report.late_cycles;
       std::lock_guard lock{mutex_};
       motors_stopped_ = report.motors_stopped;
       if (report.signal == SIGUSR1) continue;  // new settings: run again at once

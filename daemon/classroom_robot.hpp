@@ -106,6 +106,7 @@ class ClassroomRobot {
   bool shutting_down_ = false;
   std::atomic<int> stop_run_{0};
   std::atomic<int> viewers_{0};
+  std::atomic<double> period_ms_{1e300};  // the running experiment's period (none: nothing is late)
   std::thread thread_;
 };
 

@@ -4,6 +4,7 @@
 #include <fmt/format.h>
 
 #include <linux/futex.h>
+#include <sys/resource.h>
 #include <sys/syscall.h>
 #include <unistd.h>
 
@@ -97,6 +98,10 @@ void TelemetryWriter::push(const TelemetryRow& row) noexcept {
 }
 
 void TelemetryWriter::run() {
+  // Background work: where the writers and the control cycles want the same core (hundreds
+  // of robots in one service), the cycles go first. Raising one's own nice value needs no
+  // privilege; it is this thread's only (Linux: a thread's nice value is its own).
+  ::setpriority(PRIO_PROCESS, static_cast<id_t>(::gettid()), 10);
   TelemetryRow row;
   std::size_t since_flush = 0;
   for (;;) {
