@@ -103,6 +103,15 @@ ClassroomRobot::Snapshot ClassroomRobot::snapshot() const {
           mode_note_};
 }
 
+double ClassroomRobot::wake_interval_now() const {
+  if (viewers_.load(std::memory_order_relaxed) > 0) return kStreamWakeSeconds;
+  const auto since = std::chrono::steady_clock::now().time_since_epoch().count() -
+                     polled_at_ns_.load(std::memory_order_relaxed);
+  const auto window = std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+      std::chrono::duration<double>(kPolledForSeconds));
+  return since < window.count() ? kPolledWakeSeconds : kUnwatchedWakeSeconds;
+}
+
 std::optional<TelemetryRow> ClassroomRobot::wait_row(std::uint64_t after, std::chrono::milliseconds timeout,
                                                      std::uint64_t& sequence) const {
   std::unique_lock lock{mutex_};
@@ -165,10 +174,7 @@ void ClassroomRobot::run() {
       changed_.notify_all();
       TelemetryWriter* live = nullptr;  // set before the first row
       auto writer = TelemetryWriter::open(csv_, [this, &live](const TelemetryRow& row) {
-        // A dashboard streaming this robot wants 20 rows a second; nobody watching, the
-        // writer wakes once a second (each wake-up is two context switches).
-        live->set_wake_interval(viewers_.load(std::memory_order_relaxed) > 0 ? kStreamWakeSeconds
-                                                                             : kUnwatchedWakeSeconds);
+        live->set_wake_interval(wake_interval_now());
         ++metrics_.cycles;
         metrics_.replies += row.replies;
         metrics_.skipped_deadlines += row.skipped;

@@ -17,7 +17,9 @@
 
 #include <atomic>
 #include <condition_variable>
+#include <chrono>
 #include <cstdint>
+#include <limits>
 #include <mutex>
 #include <optional>
 #include <string>
@@ -73,14 +75,23 @@ class ClassroomRobot {
   const std::string& name() const { return settings_.name; }
   RobotMetrics& metrics() { return metrics_; }
 
-  // A telemetry stream (the dashboard's) is open / closed: while any is, the robot's rows
-  // reach the API 20 times a second; while none is, once a second (/metrics and the
-  // robot's latest row are then up to a second old: the writer's wake-ups are most of
-  // what an idle robot costs the host, bench/README.md).
+  // How fresh the robot's rows are in the API follows who watches: while a telemetry stream
+  // is open, 20 rows a second reach it; while the robot was polled (GET /api/robots, the
+  // dashboard's five times a second) in the last kPolledForSeconds, five; otherwise one
+  // (/metrics and the latest row are then up to a second old). Each refresh is a wake-up of
+  // the robot's telemetry writer, two context switches: most of what an unwatched robot
+  // would otherwise cost the host beyond its cycles (bench/README.md).
   void add_viewer() { viewers_.fetch_add(1, std::memory_order_relaxed); }
   void remove_viewer() { viewers_.fetch_sub(1, std::memory_order_relaxed); }
+  void note_polled() {
+    polled_at_ns_.store(std::chrono::steady_clock::now().time_since_epoch().count(), std::memory_order_relaxed);
+  }
   static constexpr double kStreamWakeSeconds = 0.05;
+  static constexpr double kPolledWakeSeconds = 0.2;
   static constexpr double kUnwatchedWakeSeconds = 1.0;
+  static constexpr double kPolledForSeconds = 2.0;
+  // The writer's interval for who watches now (called by the writer as rows come).
+  double wake_interval_now() const;
 
   // Waits until a row newer than `after` exists (or the timeout); returns it.
   std::optional<TelemetryRow> wait_row(std::uint64_t after_sequence, std::chrono::milliseconds timeout,
@@ -106,6 +117,7 @@ class ClassroomRobot {
   bool shutting_down_ = false;
   std::atomic<int> stop_run_{0};
   std::atomic<int> viewers_{0};
+  std::atomic<std::int64_t> polled_at_ns_{std::numeric_limits<std::int64_t>::min() / 2};  // steady clock
   std::atomic<double> period_ms_{1e300};  // the running experiment's period (none: nothing is late)
   std::thread thread_;
 };

@@ -160,12 +160,13 @@ HttpApi::HttpApi(const ServerSettings& settings, std::vector<std::unique_ptr<Cla
 
   s.Get("/api/robots", [this](const httplib::Request&, httplib::Response& res) {
     json all = json::array();
-    for (auto& r : robots_) all.push_back(robot_json(r->snapshot()));
+    for (auto& r : robots_) r->note_polled(), all.push_back(robot_json(r->snapshot()));
     ok(res, all);
   });
   s.Get(R"(/api/robots/([^/]+))", [this](const httplib::Request& req, httplib::Response& res) {
     auto* r = robot_or_404(req, res);
     if (!r) return;
+    r->note_polled();
     ok(res, robot_json(r->snapshot()));
   });
   s.Post(R"(/api/robots/([^/]+)/(start|stop))", [this](const httplib::Request& req, httplib::Response& res) {

@@ -332,3 +332,26 @@ TEST(ClassroomApi, NumbersTooLargeForADoubleAre400) {
 
 }  // namespace
 }  // namespace nxtloop::daemon
+
+namespace nxtloop::daemon {
+namespace {
+
+// A robot's rows reach the API as often as someone looks: a telemetry stream open, 20 a
+// second; polled (the dashboard), five; nobody, one (each is a wake-up of its writer).
+TEST(ClassroomRobot, RowsAreAsFreshAsTheirWatchersNeed) {
+  RobotSettings s;
+  s.name = "solo";
+  ClassroomRobot robot{s, ::testing::TempDir()};
+  EXPECT_EQ(robot.wake_interval_now(), ClassroomRobot::kUnwatchedWakeSeconds);
+  robot.note_polled();
+  EXPECT_EQ(robot.wake_interval_now(), ClassroomRobot::kPolledWakeSeconds);
+  robot.add_viewer();
+  EXPECT_EQ(robot.wake_interval_now(), ClassroomRobot::kStreamWakeSeconds);
+  robot.remove_viewer();
+  EXPECT_EQ(robot.wake_interval_now(), ClassroomRobot::kPolledWakeSeconds);
+  EXPECT_LT(ClassroomRobot::kStreamWakeSeconds, ClassroomRobot::kPolledWakeSeconds);
+  EXPECT_LT(ClassroomRobot::kPolledWakeSeconds, ClassroomRobot::kUnwatchedWakeSeconds);
+}
+
+}  // namespace
+}  // namespace nxtloop::daemon
