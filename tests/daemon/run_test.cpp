@@ -6,6 +6,7 @@
 
 #include <csignal>
 #include <fstream>
+#include <regex>
 #include <sstream>
 #include <thread>
 
@@ -103,6 +104,23 @@ TEST(RunOrientation, CostsOneReplyACycle) {
   auto r = run(orientation(), "orient-replies");
   ASSERT_EQ(r.status, 0) << r.err;
   for (std::size_t i = 10; i < r.rows.size(); ++i) EXPECT_EQ(r.rows[i][kReplies], "1") << "cycle " << i;
+}
+
+// Every summary says what the run cost the host over its cycles after the tenth (issue 13),
+// and a run too short to have any says nothing.
+TEST(RunSummary, TheHostCostLineCountsTheSteadyCycles) {
+  auto r = run(orientation(), "orient-cost");
+  ASSERT_EQ(r.status, 0) << r.err;
+  const std::regex line{R"(host cost        (\d+) us CPU a cycle \(user \+ system, whole process\), ([\d.]+) voluntary and )"
+                        R"(([\d.]+) involuntary context switches a cycle; cycles 10 to 300, start-up left out)"};
+  std::smatch m;
+  ASSERT_TRUE(std::regex_search(r.out, m, line)) << r.out;
+  EXPECT_GE(std::stod(m[2]), 0.0);
+  auto o = orientation();
+  o.experiment.max_cycles = HostCost::kHostCostWarmup;
+  auto short_run = run(o, "orient-cost-short");
+  ASSERT_EQ(short_run.status, 0) << short_run.err;
+  EXPECT_EQ(short_run.out.find("host cost"), std::string::npos) << short_run.out;
 }
 
 // Issue 11's matrix: every latency model, the link's own rate and 10-100 Hz. Columns kT is
