@@ -130,6 +130,7 @@ Result<ClassroomConfig, std::string> parse_classroom_config(const std::string& t
   }
   std::set<std::string> names;
   if (list != nullptr) {
+    std::optional<Result<std::vector<std::uint8_t>, std::string>> helper_file;  // read at the first robot that may use it
     for (const auto& node : *list) {
       if (c.failed()) break;
       const auto& t = *node.as_table();
@@ -210,10 +211,11 @@ Result<ClassroomConfig, std::string> parse_classroom_config(const std::string& t
       }
       c.number(t, "helper_watchdog_ms", e.helper_watchdog_ms, 50, 10000);
       if (!c.failed() && e.mode != LinkMode::Direct) {
-        // The helper's file, once for the daemon (each robot keeps its own copy to upload).
-        auto rxe = protocol::load_helper_file(cfg.server.helper_file);
+        // The helper's file, read once for the daemon (each robot keeps its own copy to upload).
+        if (!helper_file) helper_file = protocol::load_helper_file(cfg.server.helper_file);
+        const auto& rxe = *helper_file;
         if (rxe) {
-          e.helper_rxe = std::move(*rxe);
+          e.helper_rxe = *rxe;
         } else if (e.mode == LinkMode::Helper || !cfg.server.helper_file.empty()) {
           c.fail(t.get("mode") ? *t.get("mode") : t, "mode \"helper\": " + rxe.error());
         } else {

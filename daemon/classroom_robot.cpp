@@ -172,26 +172,21 @@ void ClassroomRobot::run() {
         stop_run_ = 0;
       }
       changed_.notify_all();
-      TelemetryWriter* live = nullptr;  // set before the first row
-      auto writer = TelemetryWriter::open(csv_, [this, &live](const TelemetryRow& row) {
-        live->set_wake_interval(wake_interval_now());
+      auto writer = TelemetryWriter::open(csv_, [this](const TelemetryRow& row) {
         ++metrics_.cycles;
         metrics_.replies += row.replies;
         metrics_.skipped_deadlines += row.skipped;
         if (row.fresh == 0) ++metrics_.stale_samples;
-        // Late: over a tenth of the period, as run_experiment counts it (the run's report
-        // has the same count, but only when the run ends: /metrics counts as rows come).
-        if (row.late_ms > 0.1 * period_ms_.load(std::memory_order_relaxed)) ++metrics_.late_cycles;
-        std::size_t b = 0;
-        while (b < 8 && row.late_ms > RobotMetrics::kBuckets[b]) ++b;
-        ++metrics_.buckets[b];
+        ++metrics_.buckets[RobotMetrics::bucket_of(row.late_ms)];
         metrics_.lateness_sum_ms = metrics_.lateness_sum_ms + row.late_ms;
         std::lock_guard lock{mutex_};
+        // Late as run_experiment counts it (its report has the count only when the run
+        // ends: /metrics counts as rows come); the rate in use is set before the first row.
+        if (is_late_cycle(row.late_ms, settings_.config.period_s())) ++metrics_.late_cycles;
         latest_ = row;
         ++sequence_;
         changed_.notify_all();
-      }, /*keep_rows=*/false);
-      if (writer) live = writer->get();
+      }, /*keep_rows=*/false, [this] { return wake_interval_now(); });
       if (!writer) {
         std::lock_guard lock{mutex_};
         state_ = RobotState::Faulted;
@@ -208,7 +203,6 @@ void ClassroomRobot::run() {
         // The API shows the rate in use: with rate_hz = "auto", the one the probe chose.
         std::lock_guard lock{mutex_};
         settings_.config.rate_hz = e.config().rate_hz;
-        period_ms_.store(1000.0 * e.config().period_s(), std::memory_order_relaxed);
         mode_note_ = e.mode_note();
         if (!e.rate_warning().empty()) last_error_ = "warning: " + e.rate_warning();
       });

@@ -26,6 +26,7 @@
 #include <thread>
 
 #include "daemon/classroom_config.hpp"
+#include "daemon/run_loop.hpp"
 #include "daemon/telemetry.hpp"
 
 namespace nxtloop::daemon {
@@ -40,6 +41,11 @@ struct RobotMetrics {
   // Lateness histogram, upper bounds in ms: 0.5, 1, 2, 5, 10, 20, 50, 100, +Inf.
   static constexpr double kBuckets[] = {0.5, 1, 2, 5, 10, 20, 50, 100};
   std::atomic<std::uint64_t> buckets[9]{};
+  static constexpr std::size_t bucket_of(double late_ms) noexcept {
+    std::size_t b = 0;
+    while (b < std::size(kBuckets) && late_ms > kBuckets[b]) ++b;
+    return b;
+  }
   std::atomic<double> lateness_sum_ms{0.0};
 };
 
@@ -88,9 +94,9 @@ class ClassroomRobot {
   }
   static constexpr double kStreamWakeSeconds = 0.05;
   static constexpr double kPolledWakeSeconds = 0.2;
-  static constexpr double kUnwatchedWakeSeconds = 1.0;
+  static constexpr double kUnwatchedWakeSeconds = TelemetryWriter::kIdleWakeSeconds;
   static constexpr double kPolledForSeconds = 2.0;
-  // The writer's interval for who watches now (called by the writer as rows come).
+  // The writer's interval for who watches now (its wake policy: asked after each batch).
   double wake_interval_now() const;
 
   // Waits until a row newer than `after` exists (or the timeout); returns it.
@@ -118,7 +124,6 @@ class ClassroomRobot {
   std::atomic<int> stop_run_{0};
   std::atomic<int> viewers_{0};
   std::atomic<std::int64_t> polled_at_ns_{std::numeric_limits<std::int64_t>::min() / 2};  // steady clock
-  std::atomic<double> period_ms_{1e300};  // the running experiment's period (none: nothing is late)
   std::thread thread_;
 };
 

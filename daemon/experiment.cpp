@@ -160,7 +160,6 @@ Result<void> Experiment::probe_link() {
     p.replies_per_cycle = transport_ == helper::Transport::Stream ? 0.0 : 1.0;
     p.cycle_ms = p.replies_per_cycle * p.rtt_mean_ms;
     p.sustainable_hz = p.cycle_ms > 0 ? 1000.0 / (p.cycle_ms * kRateMargin) : 1000.0 / helper::kMinPeriodMs;
-    p.one_way_s = p.rtt_mean_ms / 2000.0;
     // The shortest one-way delay, for the clock offset (take_sample) and the command's way
     // to the brick: half the round trip that waited for no turnaround (the two directions
     // taken as equal, as NTP takes them).
@@ -374,6 +373,9 @@ std::pair<double, double> Experiment::path_law(TelemetryRow& row) {
 
 Result<void> Experiment::stop_motors(bool end_helper) {
   client_.abandon_pending();
+  // Every motor braked at power 0, confirmed by its reply.
+  const SetOutputState stop{kAllOutputPorts, 0, static_cast<std::uint8_t>(output_mode::kMotorOn | output_mode::kBrake),
+                            RegulationMode::Idle, 0, RunState::Running, 0};
   if (helper_answered_) {
     // The helper's own stop (power 0, brake, then coast), then the direct stop, confirmed
     // by its reply, then the program's end. In that order: when a program that wrote to
@@ -382,14 +384,10 @@ Result<void> Experiment::stop_motors(bool end_helper) {
     // restart with new settings), the helper is reused at the next set-up.
     helper_active_ = helper_answered_ = false;
     if (auto s = helper_.stop(transport_); !s) client_.drain(Milliseconds{100});
-    const SetOutputState stop{kAllOutputPorts, 0, static_cast<std::uint8_t>(output_mode::kMotorOn | output_mode::kBrake),
-                              RegulationMode::Idle, 0, RunState::Running, 0};
     auto confirmed = client_.set_output_state(stop, ReplyRequest::Wanted);
     if (end_helper) (void)helper_.end();
     return confirmed;
   }
-  const SetOutputState stop{kAllOutputPorts, 0, static_cast<std::uint8_t>(output_mode::kMotorOn | output_mode::kBrake),
-                            RegulationMode::Idle, 0, RunState::Running, 0};
   return client_.set_output_state(stop, ReplyRequest::Wanted);
 }
 

@@ -132,9 +132,8 @@ class Experiment {
   const std::string& rate_warning() const noexcept { return rate_warning_; }
   // Cycles that had no new compass reading and used the previous one.
   std::uint64_t stale_samples() const noexcept { return stale_samples_; }
-  // Whether the helper runs the brick's side, and how it delivers samples.
+  // Whether the helper runs the brick's side.
   bool helper_active() const noexcept { return helper_active_; }
-  protocol::helper::Transport helper_transport() const noexcept { return transport_; }
   // True when the brick paces the loop (the helper over a stream): the loop does not sleep
   // to deadlines, each cycle waits for the next sample.
   bool paced_by_brick() const noexcept { return helper_active_ && transport_ == protocol::helper::Transport::Stream; }

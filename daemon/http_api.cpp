@@ -231,8 +231,10 @@ HttpApi::HttpApi(const ServerSettings& settings, std::vector<std::unique_ptr<Cla
     auto last = std::make_shared<std::chrono::steady_clock::time_point>();
     r->add_viewer();  // the releaser below, called however the stream ends, removes it
     res.set_chunked_content_provider("text/event-stream", [r, seq, last](std::size_t, httplib::DataSink& sink) {
-      // At most 20 events a second, whatever the robot's rate.
-      const auto next = *last + std::chrono::milliseconds{50};
+      // At most 20 events a second, whatever the robot's rate (the robot's rows come as
+      // often while a stream is open: ClassroomRobot::kStreamWakeSeconds).
+      const auto next = *last + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                                    std::chrono::duration<double>(ClassroomRobot::kStreamWakeSeconds));
       if (std::chrono::steady_clock::now() < next) std::this_thread::sleep_until(next);
       std::uint64_t now_seq = 0;
       auto row = r->wait_row(*seq, std::chrono::milliseconds{1000}, now_seq);
@@ -267,9 +269,9 @@ HttpApi::HttpApi(const ServerSettings& settings, std::vector<std::unique_ptr<Cla
     family("cycle_lateness_ms", "histogram", "How late cycles started, in milliseconds.");
     for (auto& r : robots_) {
       std::uint64_t cumulative = 0;
-      for (std::size_t b = 0; b < 9; ++b) {
+      for (std::size_t b = 0; b < std::size(r->metrics().buckets); ++b) {
         cumulative += r->metrics().buckets[b].load();
-        const std::string le = b < 8 ? fmt::format("{}", RobotMetrics::kBuckets[b]) : "+Inf";
+        const std::string le = b < std::size(RobotMetrics::kBuckets) ? fmt::format("{}", RobotMetrics::kBuckets[b]) : "+Inf";
         out += fmt::format("nxtloop_cycle_lateness_ms_bucket{{robot=\"{}\",le=\"{}\"}} {}\n", r->name(), le, cumulative);
       }
       out += fmt::format("nxtloop_cycle_lateness_ms_sum{{robot=\"{}\"}} {}\n", r->name(), r->metrics().lateness_sum_ms.load());

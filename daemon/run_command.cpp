@@ -260,7 +260,7 @@ int run_run(const RunOptions& o, const std::atomic<int>& stop_signal, std::FILE*
   if (!writer) return bad(writer.error());
   // Without a progress line nothing waits for the rows before the end: the writer wakes once
   // a second (or every kWakeRows rows), not four times.
-  if (!tty) (*writer)->set_wake_interval(1.0);
+  if (!tty) (*writer)->set_wake_interval(TelemetryWriter::kIdleWakeSeconds);
 
   auto connection = connect_brick(*spec, clock, emu);
   if (!connection) {

@@ -95,7 +95,7 @@ RunReport run_experiment(Experiment& experiment, Clock& clock, TelemetryWriter& 
         ++report.cycles;
         ++slot;
         if (cfg.record_lateness) report.lateness_ms.push_back(late_ms);
-        if (late_ms > 100.0 * cfg.period_s()) ++report.late_cycles;  // ms vs 10 % of the period
+        if (is_late_cycle(late_ms, cfg.period_s())) ++report.late_cycles;
         telemetry.push(row);
         if (!r) {
           if (r.error().code == Errc::Timeout && ++consecutive_timeouts < cfg.max_consecutive_timeouts) {

@@ -57,6 +57,9 @@ struct RunReport {
   HostCost host;                    // the steady cycles' cost to the host
 };
 
+// A late cycle: one that started over a tenth of a period after its deadline.
+constexpr bool is_late_cycle(double late_ms, double period_s) noexcept { return late_ms > 100.0 * period_s; }
+
 // Sets the experiment up, runs it until it finishes, reaches its limits, fails, or
 // `stop_signal` becomes non-zero; then stops the motors.
 // `on_ready`, if given, is called once the set-up has succeeded, before the first cycle

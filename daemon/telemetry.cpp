@@ -51,7 +51,8 @@ bool TelemetryRing::try_pop(TelemetryRow& row) noexcept {
 }
 
 Result<std::unique_ptr<TelemetryWriter>, std::string> TelemetryWriter::open(const std::string& csv_path,
-                                                                             Progress progress, bool keep_rows) {
+                                                                             Progress progress, bool keep_rows,
+                                                                             WakePolicy wake_policy) {
   std::unique_ptr<TelemetryWriter> w{new TelemetryWriter};
   w->keep_rows_ = keep_rows;
   if (!csv_path.empty()) {
@@ -60,6 +61,7 @@ Result<std::unique_ptr<TelemetryWriter>, std::string> TelemetryWriter::open(cons
     std::fprintf(w->csv_, "%s\n", kTelemetryHeader);
   }
   w->progress_ = std::move(progress);
+  w->wake_policy_ = std::move(wake_policy);
   if (keep_rows) w->rows_.reserve(1 << 16);
   w->thread_ = std::thread{[p = w.get()] { p->run(); }};
   return w;
@@ -124,6 +126,7 @@ void TelemetryWriter::run() {
       if (progress_) progress_(row);
     }
     if (any) wakeups_.fetch_add(1, std::memory_order_relaxed);
+    if (any && wake_policy_) set_wake_interval(wake_policy_());
     if (last) break;
     // Sleep until the cycle or finish() bumps the word (a spurious return just loops).
     sleeping_.store(true, std::memory_order_seq_cst);

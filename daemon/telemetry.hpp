@@ -93,8 +93,11 @@ class TelemetryWriter {
   // the run before any motor moves.
   // keep_rows: keep every row for the summary (a run); a long-running service keeps none,
   // so that its memory stays flat.
+  // wake_policy, if given, is asked after each batch for the next wake_interval() (who
+  // watches the rows decides how fresh they must be: the classroom service).
+  using WakePolicy = std::function<double()>;
   static Result<std::unique_ptr<TelemetryWriter>, std::string> open(const std::string& csv_path, Progress progress,
-                                                                     bool keep_rows = true);
+                                                                     bool keep_rows = true, WakePolicy wake_policy = {});
   ~TelemetryWriter();
 
   // From the control cycle: never blocks unless the writer is a full ring behind, and
@@ -108,6 +111,8 @@ class TelemetryWriter {
   static constexpr std::uint32_t kWakeRows = 64;  // a sixteenth of the ring
   // The default: a progress line refreshed four times a second.
   static constexpr double kDefaultWakeSeconds = 0.25;
+  // When nothing reads the rows before the end (no progress line, nobody watching).
+  static constexpr double kIdleWakeSeconds = 1.0;
   // How stale the progress callback's newest row may be, in the rows' time; from any
   // thread (the classroom service shortens it while a dashboard streams the robot's rows,
   // 20 a second, and lengthens it again when nobody watches).
@@ -124,6 +129,7 @@ class TelemetryWriter {
   TelemetryRing ring_;
   std::FILE* csv_ = nullptr;
   Progress progress_;
+  WakePolicy wake_policy_;
   std::vector<TelemetryRow> rows_;
   bool keep_rows_ = true;
   std::atomic<bool> done_{false};

@@ -45,18 +45,12 @@ Result<std::span<const std::uint8_t>> BrickClient::next_reply(std::uint8_t opcod
   }
   pending_head_ = (pending_head_ + 1) % kMaxPending;
   --pending_count_;
-  // One bound for the whole wait, however many of a program's frames come meanwhile.
-  const auto deadline = options_.clock ? options_.clock->now() + options_.timeout : Clock::time_point{};
+  const auto deadline = wait_deadline(options_.timeout);
   std::size_t frames = 0;
   for (;;) {
-    auto left = options_.timeout;
-    if (options_.clock && frames > 0) {
-      const auto now = options_.clock->now();
-      left = now < deadline ? std::chrono::duration_cast<Milliseconds>(deadline - now) : Milliseconds{0};
-    }
-    const bool out_of_time = frames > 0 && (options_.clock ? left.count() <= 0 : frames > kMaxFramesPerWait);
-    auto got = out_of_time ? Result<std::size_t>{make_error(Errc::Timeout, "no reply among the program's frames")}
-                           : link_.receive(buf, left);
+    const auto left = wait_left(deadline, options_.timeout, frames);
+    auto got = !left ? Result<std::size_t>{make_error(Errc::Timeout, "no reply among the program's frames")}
+                     : link_.receive(buf, *left);
     if (!got) {
       Error e = got.error();
       e.opcode = opcode;
@@ -91,6 +85,21 @@ Result<std::span<const std::uint8_t>> BrickClient::next_reply(std::uint8_t opcod
     }
     return std::span<const std::uint8_t>{telegram};
   }
+}
+
+Clock::time_point BrickClient::wait_deadline(Milliseconds whole) const {
+  return options_.clock ? options_.clock->now() + whole : Clock::time_point{};
+}
+
+std::optional<Milliseconds> BrickClient::wait_left(Clock::time_point deadline, Milliseconds whole,
+                                                   std::size_t frames) const {
+  // One bound for the whole wait, however many of a program's frames come meanwhile.
+  if (frames == 0) return whole;
+  if (!options_.clock) return frames > kMaxFramesPerWait ? std::nullopt : std::optional<Milliseconds>{whole};
+  const auto now = options_.clock->now();
+  if (now >= deadline) return std::nullopt;
+  const auto left = std::chrono::duration_cast<Milliseconds>(deadline - now);
+  return left.count() > 0 ? std::optional<Milliseconds>{left} : std::nullopt;
 }
 
 bool BrickClient::set_aside(std::span<const std::uint8_t> telegram) noexcept {
@@ -134,13 +143,20 @@ Result<std::size_t> BrickClient::next_frame(std::span<std::uint8_t> out, Millise
 void BrickClient::drain(Milliseconds wait) {
   abandon_pending();
   std::array<std::uint8_t, kMaxTelegramSize> buf{};
+  // One bound, as for a reply: a program streaming frames must not keep the drain going.
+  const auto deadline = wait_deadline(wait);
+  std::size_t frames = 0;
   while (stale_ > 0) {
-    auto got = link_.receive(buf, wait);
+    const auto left = wait_left(deadline, wait, frames);
+    auto got = left ? link_.receive(buf, *left) : Result<std::size_t>{make_error(Errc::Timeout, "drain")};
     if (!got) {
       stale_ = 0;  // lost, or so late that no timeout would have waited for it
       return;
     }
-    if (set_aside(std::span<const std::uint8_t>{buf}.first(*got))) continue;
+    if (set_aside(std::span<const std::uint8_t>{buf}.first(*got))) {
+      ++frames;
+      continue;
+    }
     ++replies_;
     --stale_;
     log_->debug("{}: drained a late reply ({} bytes)", link_.name(), *got);

@@ -31,9 +31,11 @@
 #include <array>
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <span>
 #include <string_view>
 
+#include "protocol/clock.hpp"
 #include "protocol/codec.hpp"
 #include "protocol/link.hpp"
 
@@ -42,8 +44,6 @@ class logger;
 }
 
 namespace nxtloop::protocol {
-
-class Clock;
 
 struct ClientOptions {
   Milliseconds timeout{1000};  // per reply
@@ -226,6 +226,11 @@ class BrickClient {
                                                    std::span<std::uint8_t> buf);
   // True (and the telegram kept) when it is a program's frame, not a reply.
   bool set_aside(std::span<const std::uint8_t> telegram) noexcept;
+  // A wait of `whole` that began now ends at the returned time (by the clock, if any);
+  // wait_left says how long it may still take after `frames` of a program's frames came,
+  // nullopt when it is over (without a clock: after kMaxFramesPerWait frames).
+  Clock::time_point wait_deadline(Milliseconds whole) const;
+  std::optional<Milliseconds> wait_left(Clock::time_point deadline, Milliseconds whole, std::size_t frames) const;
 
   Link& link_;
   ClientOptions options_;

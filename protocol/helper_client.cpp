@@ -28,8 +28,6 @@ std::string lowered(std::string_view s) {
   return out;
 }
 
-bool is_status(const Error& e, Status s) { return e.code == Errc::BrickStatus && e.status == static_cast<std::uint8_t>(s); }
-
 // A frame read from a mailbox: the program's string may carry its NUL too.
 std::span<const std::uint8_t> frame_of(const Message& m) {
   std::span<const std::uint8_t> bytes = m.data.view();
@@ -49,7 +47,7 @@ HelperClient::HelperClient(BrickClient& client, Clock& clock) : client_(client),
 Result<HelperFiles> HelperClient::inspect() {
   HelperFiles files;
   auto found = client_.find_first("*.rxe");
-  if (!found && !is_status(found.error(), Status::FileNotFound)) return found.error();
+  if (!found && !found.error().is_status(Status::FileNotFound)) return found.error();
   if (found) {
     const std::uint8_t handle = found->handle;
     for (;;) {
@@ -67,7 +65,7 @@ Result<HelperFiles> HelperClient::inspect() {
     // handle is closed either way (a closed one answers an error we do not need).
     const Error end = found.error();
     (void)client_.close(handle);
-    if (!is_status(end, Status::FileNotFound)) return end;
+    if (!end.is_status(Status::FileNotFound)) return end;
   }
   auto running = client_.get_current_program_name();
   if (running) {
@@ -90,20 +88,20 @@ Result<HelperInstall> HelperClient::install(std::span<const std::uint8_t> rxe, c
   const bool current = files->present && files->size == rxe.size() && !force;
   const auto stop_if_running = [&](const std::string& name) -> Result<void> {
     if (!same_name(files->running, name)) return {};
-    if (auto s = client_.stop_program(); !s && !s.error().is_status(Status::NoActiveProgram)) return s.error();
+    if (auto s = end(); !s) return s.error();
     files->running.clear();
     return {};
   };
   for (const auto& name : files->stale) {
     if (auto s = stop_if_running(name); !s) return s.error();
-    if (auto d = client_.delete_file(name); !d && !is_status(d.error(), Status::FileNotFound)) return d.error();
+    if (auto d = delete_if_present(name); !d) return d.error();
     out.deleted.push_back(name);
   }
   if (current) return out;
   const std::string name{helper::kFileName};
   if (files->present) {
     if (auto s = stop_if_running(name); !s) return s.error();
-    if (auto d = client_.delete_file(name); !d && !is_status(d.error(), Status::FileNotFound)) return d.error();
+    if (auto d = delete_if_present(name); !d) return d.error();
     out.deleted.push_back(name);
   }
   auto handle = client_.open_write(name, out.bytes);
@@ -152,7 +150,7 @@ Result<void> HelperClient::start(Milliseconds wait, bool* reused) {
   if (running) {
     // Another program: stop it. The firmware shows its end screen for 1.5 s and loses a
     // start sent meanwhile (firmware audit row 17), so the start below is repeated.
-    if (auto s = client_.stop_program(); !s && !s.error().is_status(Status::NoActiveProgram)) return s.error();
+    if (auto s = end(); !s) return s.error();
   } else if (!running.error().is_status(Status::NoActiveProgram)) {
     return running.error();
   }
@@ -229,12 +227,11 @@ Result<helper::Sample> HelperClient::next_sample(Milliseconds timeout) {
     auto got = client_.next_frame(buf, left);
     if (!got) return got.error();
     const auto frame = std::span<const std::uint8_t>{buf}.first(*got);
-    if (helper::frame_kind(frame) == helper::FrameKind::Sample) {
+    // A sample frame (of any length: decode_sample refuses a wrong one); hellos are skipped.
+    if (helper::is_frame(frame) && frame.size() >= 2 && frame[1] == static_cast<std::uint8_t>(helper::FrameKind::Sample)) {
       auto s = helper::decode_sample(frame);
       if (s) return *s;
       ++corrupt_frames_;
-    } else if (helper::is_frame(frame) && frame.size() >= 2 && frame[1] == 'S') {
-      ++corrupt_frames_;  // a sample frame of the wrong length
     }
     if (clock_.now() >= deadline) return make_error(Errc::Timeout, "no helper sample frame in time");
   }
@@ -256,15 +253,18 @@ Result<std::optional<helper::Sample>> HelperClient::poll_sample() {
   return std::optional<helper::Sample>{*s};
 }
 
+std::uint16_t HelperClient::next_seq() noexcept {
+  if (++seq_ == 0) seq_ = 1;  // 0 is "no command yet" in the frames' ack
+  return seq_;
+}
+
 Result<void> HelperClient::drive(int left, int right) {
-  if (++seq_ == 0) seq_ = 1;
-  return send_text(helper::MotorCommand{seq_, static_cast<std::int8_t>(std::clamp(left, -100, 100)),
+  return send_text(helper::MotorCommand{next_seq(), static_cast<std::int8_t>(std::clamp(left, -100, 100)),
                                         static_cast<std::int8_t>(std::clamp(right, -100, 100))});
 }
 
 Result<void> HelperClient::stop(helper::Transport transport, Milliseconds wait) {
-  if (++seq_ == 0) seq_ = 1;
-  const std::uint16_t stop_seq = seq_;
+  const std::uint16_t stop_seq = next_seq();
   if (auto sent = send_text(helper::StopCommand{stop_seq}); !sent) return sent.error();
   if (transport != helper::Transport::Stream) return {};
   const auto deadline = clock_.now() + wait;
@@ -274,6 +274,11 @@ Result<void> HelperClient::stop(helper::Transport transport, Milliseconds wait) 
     if (s->ack == stop_seq) return {};
   }
   return make_error(Errc::Timeout, "no helper frame acknowledged the stop command");
+}
+
+Result<void> HelperClient::delete_if_present(const std::string& name) {
+  if (auto d = client_.delete_file(name); !d && !d.error().is_status(Status::FileNotFound)) return d.error();
+  return {};
 }
 
 Result<void> HelperClient::end() {
@@ -288,10 +293,10 @@ Result<std::vector<std::string>> HelperClient::remove() {
   std::vector<std::string> names = files->stale;
   if (files->present) names.emplace_back(helper::kFileName);
   if (helper::is_helper_file_name(lowered(files->running))) {
-    if (auto s = client_.stop_program(); !s && !s.error().is_status(Status::NoActiveProgram)) return s.error();
+    if (auto s = end(); !s) return s.error();
   }
   for (const auto& n : names) {
-    if (auto d = client_.delete_file(n); !d && !is_status(d.error(), Status::FileNotFound)) return d.error();
+    if (auto d = delete_if_present(n); !d) return d.error();
   }
   return names;
 }

@@ -81,6 +81,8 @@ class HelperClient {
   std::uint64_t corrupt_frames() const noexcept { return corrupt_frames_; }
 
  private:
+  std::uint16_t next_seq() noexcept;                      // the next command's sequence number
+  Result<void> delete_if_present(const std::string& name);  // DELETE; FILE_NOT_FOUND is no failure
   Result<void> send_text(const helper::Command& command);
   BrickClient& client_;
   Clock& clock_;

@@ -10,7 +10,6 @@ struct StatusInfo {
   Status status;
   std::string_view name;
   std::string_view message;
-  bool loader = false;  // the loader's, answered only by READ IO MAP (decode_reply checks it)
 };
 
 constexpr std::array kStatuses{
@@ -62,38 +61,38 @@ constexpr std::array kStatuses{
     StatusInfo{Status::OutOfMemory, "OUT_OF_MEMORY",
                "out of memory on the brick: stop the running program or free flash"},
     StatusInfo{Status::NoMoreHandles, "NO_MORE_HANDLES",
-               "no more handles: the brick has every file handle open; close files first", true},
+               "no more handles: the brick has every file handle open; close files first"},
     StatusInfo{Status::NoSpace, "NO_SPACE",
-               "no space: the brick's flash is full; delete files from the brick", true},
+               "no space: the brick's flash is full; delete files from the brick"},
     StatusInfo{Status::NoMoreFiles, "NO_MORE_FILES",
-               "no more files: the brick holds as many files as it can; delete some", true},
+               "no more files: the brick holds as many files as it can; delete some"},
     StatusInfo{Status::EndOfFileExpected, "END_OF_FILE_EXPECTED",
-               "end of file expected: more bytes were written than the file was opened for", true},
-    StatusInfo{Status::EndOfFile, "END_OF_FILE", "end of file: nothing more to read", true},
-    StatusInfo{Status::NotLinearFile, "NOT_A_LINEAR_FILE", "not a linear file", true},
-    StatusInfo{Status::FileNotFound, "FILE_NOT_FOUND", "file not found on the brick", true},
+               "end of file expected: more bytes were written than the file was opened for"},
+    StatusInfo{Status::EndOfFile, "END_OF_FILE", "end of file: nothing more to read"},
+    StatusInfo{Status::NotLinearFile, "NOT_A_LINEAR_FILE", "not a linear file"},
+    StatusInfo{Status::FileNotFound, "FILE_NOT_FOUND", "file not found on the brick"},
     StatusInfo{Status::HandleAlreadyClosed, "HANDLE_ALREADY_CLOSED",
-               "handle already closed", true},
+               "handle already closed"},
     StatusInfo{Status::NoLinearSpace, "NO_LINEAR_SPACE",
                "no linear space: the flash has no contiguous room; delete files (the brick then "
-               "defragments)", true},
-    StatusInfo{Status::UndefinedError, "UNDEFINED_ERROR", "undefined loader error", true},
+               "defragments)"},
+    StatusInfo{Status::UndefinedError, "UNDEFINED_ERROR", "undefined loader error"},
     StatusInfo{Status::FileIsBusy, "FILE_IS_BUSY",
-               "file is busy: it is open, or it is the running program", true},
-    StatusInfo{Status::NoWriteBuffers, "NO_WRITE_BUFFERS", "no write buffers free on the brick", true},
-    StatusInfo{Status::AppendNotPossible, "APPEND_NOT_POSSIBLE", "append not possible", true},
+               "file is busy: it is open, or it is the running program"},
+    StatusInfo{Status::NoWriteBuffers, "NO_WRITE_BUFFERS", "no write buffers free on the brick"},
+    StatusInfo{Status::AppendNotPossible, "APPEND_NOT_POSSIBLE", "append not possible"},
     StatusInfo{Status::FileIsFull, "FILE_IS_FULL",
-               "file is full: the write goes past the size the file was opened with", true},
+               "file is full: the write goes past the size the file was opened with"},
     StatusInfo{Status::FileExists, "FILE_EXISTS",
-               "file exists: delete it before writing it again", true},
+               "file exists: delete it before writing it again"},
     StatusInfo{Status::ModuleNotFound, "MODULE_NOT_FOUND",
-               "module not found: the firmware has no module with this id (READ IO MAP)", true},
+               "module not found: the firmware has no module with this id (READ IO MAP)"},
     StatusInfo{Status::OutOfBoundary, "OUT_OF_BOUNDARY",
-               "out of boundary: the offset and count reach past the module's IO map (READ IO MAP)", true},
+               "out of boundary: the offset and count reach past the module's IO map (READ IO MAP)"},
     StatusInfo{Status::IllegalFileName, "ILLEGAL_FILE_NAME",
                "illegal file name: names are 1-15 characters, a dot and an extension of up to "
-               "3 (19 in all)", true},
-    StatusInfo{Status::IllegalHandle, "ILLEGAL_HANDLE", "illegal handle: no open file has it", true},
+               "3 (19 in all)"},
+    StatusInfo{Status::IllegalHandle, "ILLEGAL_HANDLE", "illegal handle: no open file has it"},
     StatusInfo{Status::BadArguments, "BAD_ARGUMENTS",
                "bad arguments: the brick rejected the command's fields"},
 };
@@ -108,8 +107,7 @@ const StatusInfo* find(Status status) noexcept {
 }  // namespace
 
 bool is_known_status(std::uint8_t byte) noexcept {
-  const auto* info = find(Status{byte});
-  return info != nullptr && !info->loader;
+  return find(Status{byte}) != nullptr && !is_loader_status(byte);
 }
 
 std::string_view status_name(Status status) noexcept {

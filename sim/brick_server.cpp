@@ -78,14 +78,12 @@ void BrickServer::program_output(std::span<const std::uint8_t> telegram, time_po
   }
   if (faults_.delay_spike_rate > 0 && unit(rng_) < faults_.delay_spike_rate) delay += faults_.delay_spike_ms;
   if (faults_.reply_loss_rate > 0 && unit(rng_) < faults_.reply_loss_rate) {
-    ++pushes_lost_;
     log_->debug("{}: pushed telegram lost (fault)", endpoint_);
     return;
   }
   PushedTelegram p;
   std::copy(telegram.begin(), telegram.end(), p.telegram.bytes.begin());
   p.telegram.size = telegram.size();
-  p.written = written;
   p.due = std::max(written + ms(delay), last_push_due_);
   last_push_due_ = p.due;
   if (faults_.corrupt_rate > 0 && unit(rng_) < faults_.corrupt_rate) {
@@ -95,11 +93,10 @@ void BrickServer::program_output(std::span<const std::uint8_t> telegram, time_po
   if (push_count_ == kPushCapacity) {
     push_head_ = (push_head_ + 1) % kPushCapacity;
     --push_count_;
-    ++pushes_overflowed_;
+    log_->debug("{}: the oldest pushed telegram dropped (queue full)", endpoint_);
   }
   pushes_[(push_head_ + push_count_) % kPushCapacity] = p;
   ++push_count_;
-  ++pushes_total_;
   log_->debug("{} >> {:02x}", endpoint_, fmt::join(p.telegram.view(), " "));
 }
 

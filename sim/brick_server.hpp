@@ -36,7 +36,6 @@ struct ServerOutcome {
 // A telegram the running program sent the host unasked, and when it arrives there.
 struct PushedTelegram {
   ReplyTelegram telegram;
-  EmulatedBrick::time_point written{};  // brick time of the program's write
   EmulatedBrick::time_point due{};      // when it reaches the host
 };
 
@@ -83,9 +82,6 @@ class BrickServer final : private ProgramStream {
   // No telegram the program has not written yet can arrive before this: the brick's time
   // plus the least latency.
   time_point push_horizon() const noexcept;
-  std::uint64_t pushes() const noexcept { return pushes_total_; }             // queued
-  std::uint64_t pushes_lost() const noexcept { return pushes_lost_; }         // by fault injection
-  std::uint64_t pushes_overflowed() const noexcept { return pushes_overflowed_; }  // never read
 
  private:
   void program_output(std::span<const std::uint8_t> telegram, time_point written) override;
@@ -108,7 +104,6 @@ class BrickServer final : private ProgramStream {
   std::array<PushedTelegram, kPushCapacity> pushes_{};
   std::size_t push_head_ = 0, push_count_ = 0;
   time_point last_push_due_{};
-  std::uint64_t pushes_total_ = 0, pushes_lost_ = 0, pushes_overflowed_ = 0;
 };
 
 }  // namespace nxtloop::sim

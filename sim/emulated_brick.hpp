@@ -118,8 +118,6 @@ class EmulatedBrick {
   // A copy of a file's bytes by its exact name (case-insensitive); nullopt when there is none.
   std::optional<std::vector<std::uint8_t>> file(std::string_view name) const;
   const FileStore& files() const noexcept { return files_; }
-  // What GET DEVICE INFO reports as free flash.
-  std::uint32_t free_flash() const noexcept { return files_.reported_free_bytes(); }
 
   // ---- the running program ----
   // What the running program is: the emulator's echo program, or the model of the helper
@@ -134,7 +132,6 @@ class EmulatedBrick {
     stream_ = stream;
     stream_busy_ns_ = static_cast<std::int64_t>(busy_ms * 1e6);
   }
-  bool stream_attached() const noexcept { return stream_ != nullptr; }
   // True once after a program that wrote to the Bluetooth stream ended: the firmware then
   // puts the BlueCore back in command mode, which closes the stream to the PC (c_cmd.c
   // cCmdCtrl, VM_RESET2: SETCMDMODE when DirtyComm, "close any open streams").

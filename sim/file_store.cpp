@@ -156,6 +156,7 @@ FileStore::Outcome FileStore::open_write(std::string_view name, std::uint32_t si
 
 FileStore::Outcome FileStore::write(std::uint8_t h, std::span<const std::uint8_t> data, std::uint16_t& written) {
   written = 0;
+  // A handle not open for writing: d_loader.c dLoaderWriteData -> dLoaderCheckHandle(Handle, DOWNLOADING).
   if (h >= kMaxHandles || handles_[h].state != State::Downloading) return {Status::IllegalHandle, h};
   Handle& handle = handles_[h];
   std::size_t n = data.size();

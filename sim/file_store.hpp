@@ -106,7 +106,6 @@ class FileStore {
   std::uint32_t free_bytes() const noexcept;
   // What GET DEVICE INFO reports (IOMapLoader.FreeUserFlash).
   std::uint32_t reported_free_bytes() const noexcept { return reported_free_; }
-  std::uint32_t capacity_sectors() const noexcept { return capacity_sectors_; }
   std::size_t open_handles() const noexcept;
 
   // The sectors a file of `size` bytes takes with its header and sector table

@@ -79,6 +79,7 @@ bool EmulatedBrick::helper_take_command() {
   HelperModel& m = helper_;
   auto& inbox = mailboxes_[h::kCommandInbox];
   if (m.taken >= HelperModel::kMaxMessagesPerCycle || inbox.empty()) return false;
+  // ReceiveMessage with remove: c_cmd.c cCmdWrapMessageRead -> cCmdMessageRead.
   const auto msg = inbox.front();
   inbox.pop_front();
   ++m.taken;
@@ -91,7 +92,7 @@ bool EmulatedBrick::helper_take_command() {
   if (!command) return true;
   ++m.commands;
   m.last_command_ns = elapsed_ns_;  // any command feeds the watchdog
-  if (!m.watchdog_tripped) last_activity_s_ = seconds();  // ResetSleepTimer
+  if (!m.watchdog_tripped) last_activity_s_ = seconds();  // ResetSleepTimer (c_cmd.c cCmdWrapKeepAlive)
   if (const auto* hello = std::get_if<h::HelloCommand>(&*command)) {
     helper_apply_hello(*hello);
   } else if (const auto* motor = std::get_if<h::MotorCommand>(&*command)) {
@@ -202,7 +203,8 @@ bool EmulatedBrick::helper_begin_sample() {
   m.sample.heading_deg = -1;
   m.compass_failed = false;
   if (m.config.compass_port != h::kNoPort) {
-    // readCompass: LSWRITE [02 42], 2 bytes back, on the brick's own port.
+    // readCompass: LSWRITE [02 42], 2 bytes back, on the brick's own port (the program's
+    // LowspeedWrite: c_cmd.c cCmdWrapCommLSWrite -> cCmdLSWrite).
     m.compass_failed = true;
     static constexpr std::array<std::uint8_t, 2> kRequest{0x02, 0x42};
     if (ls_write(inputs_[m.config.compass_port], kRequest, 2) == Status::Success) {
@@ -220,7 +222,8 @@ void EmulatedBrick::helper_compass_poll() {
   HelperModel& m = helper_;
   const std::int64_t now = elapsed_ns_;
   auto& port = inputs_[m.config.compass_port];
-  // readCompass: poll LowspeedStatus every ms while it is pending, for COMPASS_TIMEOUT_MS.
+  // readCompass: poll LowspeedStatus every ms while it is pending, for COMPASS_TIMEOUT_MS
+  // (c_cmd.c cCmdWrapCommLSCheckStatus -> cCmdLSCheckStatus).
   const Status status = ls_check_status(port);
   if (status == Status::PendingCommunication) {
     if (now - m.stage_start_ns < HelperModel::kCompassTimeoutNs) {
@@ -228,7 +231,8 @@ void EmulatedBrick::helper_compass_poll() {
       return;
     }
   } else if (status == Status::Success && port.ready() >= 2) {
-    // LSREAD of 2 bytes, oldest first: heading = 2 x register 0x42 + register 0x43.
+    // LowspeedRead of 2 bytes, oldest first (c_cmd.c cCmdWrapCommLSRead -> cCmdLSRead):
+    // heading = 2 x register 0x42 + register 0x43.
     std::array<std::uint8_t, 2> b{};
     for (auto& byte : b) {
       byte = port.ring[port.out];
@@ -270,7 +274,7 @@ void EmulatedBrick::helper_finish_sample() {
 
 bool EmulatedBrick::helper_stream_free() const noexcept {
   // BluetoothStatus(0) is NO_ERR: a host is on connection 0 (else ERR_COMM_CHAN_NOT_READY)
-  // and the last write is done (else STAT_COMM_PENDING) (c_cmd.c cCmdBTCheckStatus).
+  // and the last write is done (else STAT_COMM_PENDING) (c_cmd.c cCmdWrapCommBTCheckStatus).
   if (stream_ == nullptr) return false;
   return stream_last_sent_ns_ < 0 || elapsed_ns_ - stream_last_sent_ns_ >= stream_busy_ns_;
 }

@@ -18,7 +18,7 @@ Result<LinkLatency, std::string> parse_link_latency(std::string_view text) {
   if (text == "usb") return LinkLatency::usb();
   if (text == "bt") return LinkLatency::bluetooth();
   const auto colon = text.find(':');
-  LinkLatency l{std::string{text}, 0, 0, 0, 0};
+  LinkLatency l{std::string{text}, 0, 0, 0, 0, true};
   if (!parse_ms(text.substr(0, colon), l.reply_min_ms) ||
       (colon != std::string_view::npos && !parse_ms(text.substr(colon + 1), l.gap_after_reply_ms))) {
     return fmt::format("bad latency '{}': expected none, usb, bt, or REPLY_MS[:GAP_MS] (e.g. 5:30)", text);

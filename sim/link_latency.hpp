@@ -28,10 +28,13 @@ struct LinkLatency {
   double reply_max_ms = 2.0;
   double gap_after_reply_ms = 0.0;
   double push_busy_ms = 0.0;
+  // A byte stream (Bluetooth, or any model but usb) carries a program's telegrams to the
+  // host unasked; USB does not (the brick cannot push over USB: the host reads a mailbox).
+  bool stream = false;
 
-  static LinkLatency none() { return {"none", 0, 0, 0, 0}; }
-  static LinkLatency usb() { return {"usb", 1, 2, 0, 0}; }
-  static LinkLatency bluetooth() { return {"bt", 12, 18, 30, 4}; }
+  static LinkLatency none() { return {"none", 0, 0, 0, 0, true}; }
+  static LinkLatency usb() { return {"usb", 1, 2, 0, 0, false}; }
+  static LinkLatency bluetooth() { return {"bt", 12, 18, 30, 4, true}; }
 };
 
 Result<LinkLatency, std::string> parse_link_latency(std::string_view text);

@@ -61,8 +61,6 @@ Result<std::size_t> MemoryLink::receive(std::span<std::uint8_t> out, protocol::M
   // advanced one step, so that it is never ahead of the host's clock when the host has the
   // item: a command the host sends on it reaches the brick at the host's time, not later.
   const auto step = server_.brick().step_duration();
-  const auto min_latency = std::chrono::nanoseconds{static_cast<std::int64_t>(server_.latency().reply_min_ms * 1e6)};
-  const auto chunk = step;
   for (;;) {
     const PushedTelegram* push = server_.next_push();
     const bool have_reply = count_ > 0;
@@ -70,7 +68,7 @@ Result<std::size_t> MemoryLink::receive(std::span<std::uint8_t> out, protocol::M
     const bool known = have_reply || push != nullptr;
     const auto due = push_first ? push->due : (have_reply ? queue_[head_].due : deadline);
     const bool more_possible = server_.program_stream() && !closed_;
-    const auto horizon = server_.brick().now() + step + min_latency;
+    const auto horizon = server_.push_horizon() + step;
     if (known && (!more_possible || due <= horizon)) {
       if (due > deadline) return timed_out(deadline);
       if (!push_first) return deliver_reply(out);
@@ -82,14 +80,14 @@ Result<std::size_t> MemoryLink::receive(std::span<std::uint8_t> out, protocol::M
       return n;
     }
     if (!more_possible || horizon > deadline) return timed_out(deadline);
-    if (!server_.advance_to(server_.brick().now() + chunk)) closed_ = true;
+    if (!server_.advance_to(server_.brick().now() + step)) closed_ = true;
   }
 }
 
 InProcessBrick::InProcessBrick(InProcessBrickOptions options, protocol::Clock& clock)
     : brick_(std::move(options.robot), options.seed),
       server_(brick_, options.latency, options.faults, options.seed, "emu"),
-      link_(server_, clock, "emu", options.program_frames.value_or(options.latency.name != "usb")) {
+      link_(server_, clock, "emu", options.program_frames.value_or(options.latency.stream)) {
   server_.advance_to(clock.now());
 }
 

@@ -59,8 +59,8 @@ struct InProcessBrickOptions {
   LinkLatency latency = LinkLatency::usb();
   FaultPlan faults;
   std::uint64_t seed = 1;
-  // Whether the link carries the program's frames; unset: it does unless the latency model
-  // is "usb" (the brick cannot push over USB).
+  // Whether the link carries the program's frames; unset: as the latency model says
+  // (LinkLatency::stream: not over usb, where the brick cannot push).
   std::optional<bool> program_frames;
 };
 
