@@ -102,6 +102,26 @@ int FileStore::find_from(std::string_view pattern, int after) const {
   return -1;
 }
 
+FileStore::Outcome FileStore::find(std::string_view pattern) {
+  // dLoaderFind: a free handle (dLoaderGetFreeHandle), the name's length (FILENAME_LENGTH),
+  // the pattern kept on the handle (dLoaderInsertSearchStr), the first match
+  // (dLoaderFindNext). The handle stays taken (BUSY) on every outcome but the first: the
+  // caller frees it when it fails.
+  const int h = free_handle();
+  if (h < 0) return {Status::NoMoreHandles, 0};
+  Handle& handle = handles_[static_cast<std::size_t>(h)];
+  const Outcome found{Status::Success, static_cast<std::uint8_t>(h)};
+  if (pattern.size() > kMaxNameLength) return {Status::IllegalFileName, found.handle};
+  handle.pattern = std::string{pattern};
+  handle.position = find_from(pattern, -1);
+  return handle.position < 0 ? Outcome{Status::FileNotFound, found.handle} : found;
+}
+
+FileStore::Outcome FileStore::release(Outcome o) {
+  handles_[o.handle].state = State::Free;
+  return o;
+}
+
 void FileStore::insert_front(File f) {
   // dLoaderInsertPtrTable: the new file is entry 0; every open handle's FileIndex moves up.
   files_.insert(files_.begin(), std::move(f));
@@ -119,19 +139,14 @@ void FileStore::erase_at(int position) {
 }
 
 FileStore::Outcome FileStore::open_write(std::string_view name, std::uint32_t size) {
-  const int h = free_handle();
-  if (h < 0) return {Status::NoMoreHandles, 0};
-  Handle& handle = handles_[static_cast<std::size_t>(h)];
-  const auto handle_byte = static_cast<std::uint8_t>(h);
+  const Outcome found = find(name);
+  if (found.status == Status::NoMoreHandles) return found;
+  const auto handle_byte = found.handle;
+  Handle& handle = handles_[handle_byte];
   // Every failure closes the handle again (cLoaderFileRq OPENWRITE).
-  const auto fail = [&](Status s) {
-    handle.state = State::Free;
-    return Outcome{s, handle_byte};
-  };
-  if (name.size() > kMaxNameLength) return fail(Status::IllegalFileName);
-  handle.pattern = std::string{name};
-  handle.position = find_from(name, -1);
-  if (handle.position >= 0) return fail(Status::FileExists);
+  const auto fail = [&](Status s) { return release({s, handle_byte}); };
+  if (found.status == Status::IllegalFileName) return fail(Status::IllegalFileName);
+  if (found.status == Status::Success) return fail(Status::FileExists);
   std::size_t downloads = 0;
   for (const auto& other : handles_) {
     if (other.state != State::Downloading) continue;
@@ -190,21 +205,18 @@ FileStore::Outcome FileStore::close(std::uint8_t h) {
 }
 
 Status FileStore::remove(std::string_view name) {
-  const int h = free_handle();
-  if (h < 0) return Status::NoMoreHandles;
-  Handle& handle = handles_[static_cast<std::size_t>(h)];
+  const Outcome found = find(name);
+  if (found.status == Status::NoMoreHandles) return found.status;
+  const Handle& handle = handles_[found.handle];
   const auto done = [&](Status s) {
-    handle.state = State::Free;
+    release({s, found.handle});
     refresh_reported();  // cLoaderFileRq DELETE refreshes FreeUserFlash whatever happened
     return s;
   };
-  if (name.size() > kMaxNameLength) return done(Status::IllegalFileName);
-  handle.pattern = std::string{name};
-  handle.position = find_from(name, -1);
-  if (handle.position < 0) return done(Status::FileNotFound);
+  if (found.status != Status::Success) return done(found.status);
   for (std::size_t i = 0; i < handles_.size(); ++i) {
     const auto& other = handles_[i];
-    if (static_cast<int>(i) != h && (other.state == State::Busy || other.state == State::Downloading) &&
+    if (i != found.handle && (other.state == State::Busy || other.state == State::Downloading) &&
         other.position == handle.position) {
       return done(Status::FileIsBusy);  // dLoaderCheckFiles
     }
@@ -215,26 +227,14 @@ Status FileStore::remove(std::string_view name) {
 
 FileStore::Found FileStore::find_first(std::string_view pattern) {
   Found f;
-  const int h = free_handle();
-  if (h < 0) {
-    f.outcome = {Status::NoMoreHandles, 0};
+  f.outcome = find(pattern);
+  if (f.outcome.status == Status::NoMoreHandles) return f;
+  if (f.outcome.status != Status::Success) {
+    release(f.outcome);  // cLoaderFileRq FINDFIRST closes the handle on an error
     return f;
   }
-  Handle& handle = handles_[static_cast<std::size_t>(h)];
-  f.outcome.handle = static_cast<std::uint8_t>(h);
-  if (pattern.size() > kMaxNameLength) {
-    handle.state = State::Free;
-    f.outcome.status = Status::IllegalFileName;
-    return f;
-  }
+  Handle& handle = handles_[f.outcome.handle];
   handle.state = State::Searching;
-  handle.pattern = std::string{pattern};
-  handle.position = find_from(pattern, -1);
-  if (handle.position < 0) {
-    handle.state = State::Free;  // cLoaderFileRq FINDFIRST closes the handle on an error
-    f.outcome.status = Status::FileNotFound;
-    return f;
-  }
   const auto& file = files_[static_cast<std::size_t>(handle.position)];
   f.name = file.name;
   f.size = static_cast<std::uint32_t>(file.bytes.size());
@@ -271,18 +271,12 @@ const FileStore::File* FileStore::lookup(std::string_view pattern) const {
 }
 
 FileStore::Outcome FileStore::open_program(std::string_view pattern) {
-  const int h = free_handle();
-  if (h < 0) return {Status::NoMoreHandles, 0};
-  Handle& handle = handles_[static_cast<std::size_t>(h)];
-  const auto handle_byte = static_cast<std::uint8_t>(h);
-  const auto fail = [&](Status s) {
-    handle.state = State::Free;
-    return Outcome{s, handle_byte};
-  };
-  if (pattern.size() > kMaxNameLength) return fail(Status::IllegalFileName);
-  handle.pattern = std::string{pattern};
-  handle.position = find_from(pattern, -1);
-  if (handle.position < 0) return fail(Status::FileNotFound);
+  const Outcome found = find(pattern);
+  if (found.status == Status::NoMoreHandles) return found;
+  const auto handle_byte = found.handle;
+  const Handle& handle = handles_[handle_byte];
+  const auto fail = [&](Status s) { return release({s, handle_byte}); };
+  if (found.status != Status::Success) return fail(found.status);
   const auto& file = files_[static_cast<std::size_t>(handle.position)];
   if (!file.linear) return fail(Status::NotLinearFile);
   // cCmdActivateProgram bails out on an empty file (DataSize 0) too.

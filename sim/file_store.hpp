@@ -128,6 +128,9 @@ class FileStore {
   };
 
   int free_handle();
+  // dLoaderFind's steps on a free handle, which stays BUSY (release frees it).
+  Outcome find(std::string_view pattern);
+  Outcome release(Outcome o);
   int find_from(std::string_view pattern, int after) const;
   std::uint32_t used_sectors() const noexcept;
   void insert_front(File f);
