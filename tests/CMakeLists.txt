@@ -115,6 +115,9 @@ find_package(nlohmann_json REQUIRED)
 pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
 nxtloop_test(classroom_tests daemon/classroom_test.cpp)
 target_link_libraries(classroom_tests PRIVATE nlohmann_json::nlohmann_json PkgConfig::HTTPLIB)
+if(NXTLOOP_BRICK_HELPER)
+  target_compile_definitions(classroom_tests PRIVATE NXTLOOP_WITH_HELPER=1)
+endif()
 
 # The dashboard in headless Chromium.
 nxtloop_test(dashboard_tests daemon/dashboard_chromium_test.cpp)

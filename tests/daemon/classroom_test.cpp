@@ -215,6 +215,9 @@ TEST(ClassroomRobot, ARobotWhoseLinkDropsReconnectsAndResumes) {
 // A robot with the brick helper: uploaded to its emulated brick over a stream model (5 ms a
 // reply), then 0 replies a cycle; the API says which mode and why; shutting down stops it.
 TEST(ClassroomRobot, ARobotWithTheBrickHelper) {
+#ifndef NXTLOOP_WITH_HELPER
+  GTEST_SKIP() << "built with NXTLOOP_BRICK_HELPER=OFF: no helper file";
+#endif
   Classroom c{"[[robot]]\nname = \"h\"\nexperiment = \"orientation\"\ntarget_deg = 45\nemu_latency = \"5:0\"\n"
               "mode = \"helper\"\n"};
   auto& h = *c.robots[2];
@@ -290,6 +293,9 @@ TEST(ClassroomConfig, TheModeKeyAndTheHelpersFile) {
   const std::string missing = "[server]\nhelper_file = \"/nonexistent/h.rxe\"\n";
   const auto e = parse_error(missing + robot + "mode = \"helper\"\n");
   EXPECT_EQ(e.rfind("class.toml:5: mode \"helper\": the brick helper file is not readable", 0), 0u) << e;
+#ifndef NXTLOOP_WITH_HELPER
+  GTEST_SKIP() << "built with NXTLOOP_BRICK_HELPER=OFF: no helper file for the rest";
+#endif
   auto c = parse_classroom_config(robot + "[[robot]]\nname = \"b\"\nmode = \"direct\"\n"
                                           "[[robot]]\nname = \"c\"\nmode = \"helper\"\nhelper_watchdog_ms = 400\n",
                                   "class.toml");
