@@ -9,6 +9,7 @@ add_library(nxtloop_daemon STATIC
   helper_command.cpp
   helper_scripts.cpp
   http_api.cpp
+  http_server.cpp
   info_command.cpp
   run_command.cpp
   run_loop.cpp
@@ -20,8 +21,10 @@ target_compile_definitions(nxtloop_daemon PRIVATE
 find_package(nlohmann_json REQUIRED)
 find_package(tomlplusplus REQUIRED)
 pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
+find_package(OpenSSL REQUIRED)
 target_link_libraries(nxtloop_daemon PUBLIC nxtloop_protocol nxtloop_control nxtloop_sim
-  PRIVATE nxtloop_warnings tomlplusplus::tomlplusplus nlohmann_json::nlohmann_json PkgConfig::HTTPLIB)
+  PRIVATE nxtloop_warnings tomlplusplus::tomlplusplus nlohmann_json::nlohmann_json PkgConfig::HTTPLIB
+  OpenSSL::SSL)
 
 add_executable(nxtloop nxtloop_main.cpp)
 target_link_libraries(nxtloop PRIVATE nxtloop_daemon CLI11::CLI11 nxtloop_warnings)

@@ -86,6 +86,13 @@ bool split_listen(const std::string& listen, std::string& host, int& port) {
 
 }  // namespace
 
+std::string plain_http_warning(const ServerSettings& s) {
+  if (is_loopback(s.host) || !s.tls_cert_file.empty() || s.token.empty()) return {};
+  return fmt::format("listening on {} without TLS: the token crosses the network in clear text; set tls_cert_file "
+                     "and tls_key_file in [server] (README: HTTPS)",
+                     s.host);
+}
+
 bool is_loopback(const std::string& host) {
   return host == "localhost" || host == "::1" || host.rfind("127.", 0) == 0;
 }
@@ -109,7 +116,20 @@ Result<ClassroomConfig, std::string> parse_classroom_config(const std::string& t
   ClassroomConfig cfg;
   c.only(root, {"server", "robot"}, "the file");
   if (const auto* s = root["server"].as_table()) {
-    c.only(*s, {"listen", "token", "log_dir", "helper_file"}, "[server]");
+    c.only(*s, {"listen", "token", "log_dir", "helper_file", "max_streams", "tls_cert_file", "tls_key_file"},
+           "[server]");
+    double max_streams = static_cast<double>(cfg.server.max_streams);
+    c.number(*s, "max_streams", max_streams, 1, 4096);
+    if (!c.failed() && max_streams != std::floor(max_streams)) {
+      c.fail(*s->get("max_streams"), "max_streams must be a whole number");
+    }
+    cfg.server.max_streams = static_cast<std::size_t>(max_streams);
+    c.string(*s, "tls_cert_file", cfg.server.tls_cert_file);
+    c.string(*s, "tls_key_file", cfg.server.tls_key_file);
+    if (!c.failed() && cfg.server.tls_cert_file.empty() != cfg.server.tls_key_file.empty()) {
+      c.fail(*s->get(cfg.server.tls_cert_file.empty() ? "tls_key_file" : "tls_cert_file"),
+             "TLS needs both tls_cert_file and tls_key_file");
+    }
     c.string(*s, "helper_file", cfg.server.helper_file);
     c.string(*s, "listen", cfg.server.listen);
     c.string(*s, "token", cfg.server.token);

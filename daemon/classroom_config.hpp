@@ -20,7 +20,13 @@ struct ServerSettings {
   std::string token;  // required for a non-loopback address
   std::string log_dir = "runs";
   std::string helper_file;  // the brick helper's .rxe; empty: the one built with nxtloop
+  std::size_t max_streams = 256;  // open telemetry streams; the next gets 503
+  std::string tls_cert_file, tls_key_file;  // HTTPS when both are given (PEM)
 };
+
+// The warning a daemon prints at start when its token would cross the network in clear (a
+// non-loopback address without TLS); empty when there is none.
+std::string plain_http_warning(const ServerSettings& s);
 
 struct RobotSettings {
   std::string name;

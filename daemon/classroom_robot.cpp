@@ -64,6 +64,15 @@ void ClassroomRobot::stop() {
   changed_.notify_all();
 }
 
+ClassroomRobot::Stopped ClassroomRobot::stop_and_wait(std::chrono::milliseconds timeout) {
+  stop();
+  std::unique_lock lock{mutex_};
+  // The run's end sets the state (stopped, or reconnecting when the link is gone) and
+  // whether the brick confirmed the motors' stop; run() notifies.
+  changed_.wait_for(lock, timeout, [&] { return state_ != RobotState::Running || shutting_down_; });
+  return {state_, motors_stopped_};
+}
+
 void ClassroomRobot::restart_if_running() {
   // New settings take effect at once: the running experiment ends (motors stopped) and
   // starts again with them.
@@ -112,13 +121,13 @@ double ClassroomRobot::wake_interval_now() const {
   return since < window.count() ? kPolledWakeSeconds : kUnwatchedWakeSeconds;
 }
 
-std::optional<TelemetryRow> ClassroomRobot::wait_row(std::uint64_t after, std::chrono::milliseconds timeout,
-                                                     std::uint64_t& sequence) const {
-  std::unique_lock lock{mutex_};
-  changed_.wait_for(lock, timeout, [&] { return sequence_ > after || shutting_down_; });
+std::optional<TelemetryRow> ClassroomRobot::row_after(std::uint64_t after, std::uint64_t& sequence,
+                                                      RobotState& state) const {
+  std::lock_guard lock{mutex_};
+  state = state_;
+  if (sequence_ <= after) return std::nullopt;
   sequence = sequence_;
-  if (sequence_ > after) return latest_;
-  return std::nullopt;
+  return latest_;
 }
 
 void ClassroomRobot::run() {

@@ -63,6 +63,13 @@ class ClassroomRobot {
   // Requests from the API; each changes nothing when it fails.
   void start();
   void stop();
+  // stop(), then waits until the run has ended (or the timeout): the state then, and whether
+  // the brick confirmed the motors stopped.
+  struct Stopped {
+    RobotState state;
+    bool motors_stopped;
+  };
+  Stopped stop_and_wait(std::chrono::milliseconds timeout);
   void set_target(double deg);
   void set_waypoints(std::vector<Eigen::Vector2d> w);
   void set_gains(double ge, double gr, double gu);
@@ -99,9 +106,9 @@ class ClassroomRobot {
   // The writer's interval for who watches now (its wake policy: asked after each batch).
   double wake_interval_now() const;
 
-  // Waits until a row newer than `after` exists (or the timeout); returns it.
-  std::optional<TelemetryRow> wait_row(std::uint64_t after_sequence, std::chrono::milliseconds timeout,
-                                       std::uint64_t& sequence) const;
+  // The newest row if it is newer than `after_sequence` (never waits); its sequence number
+  // and the robot's state with it.
+  std::optional<TelemetryRow> row_after(std::uint64_t after_sequence, std::uint64_t& sequence, RobotState& state) const;
 
  private:
   void run();

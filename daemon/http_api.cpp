@@ -1,6 +1,8 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
 #include "daemon/http_api.hpp"
 
+#include "daemon/http_server.hpp"
+
 #include <fmt/format.h>
 #include <httplib.h>
 
@@ -8,6 +10,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <optional>
+#include <regex>
 #include <fstream>
 #include <sstream>
 #include <nlohmann/json.hpp>
@@ -132,16 +135,81 @@ ClassroomRobot* HttpApi::robot_or_404(const httplib::Request& req, httplib::Resp
   return r;
 }
 
+namespace {
+
+// A robot's rows as Server-Sent Events, polled by the server's loop (at most 20 a second):
+// the newest row if there is one since the last poll, a comment every second otherwise
+// (so that a client that has gone is found out).
+class TelemetryStream final : public EventStream {
+ public:
+  explicit TelemetryStream(ClassroomRobot& r) : robot_(r), last_(std::chrono::steady_clock::now()) {
+    robot_.add_viewer();  // the robot's rows come as often as the stream takes them
+  }
+  ~TelemetryStream() override { robot_.remove_viewer(); }
+  bool poll(std::string& out) override {
+    const auto now = std::chrono::steady_clock::now();
+    RobotState state{};
+    if (auto row = robot_.row_after(seen_, seen_, state)) {
+      out += "data: ";
+      out += telemetry_json(*row, state).dump();
+      out += "\n\n";
+      last_ = now;
+    } else if (now - last_ >= std::chrono::seconds{1}) {
+      out += ": waiting\n\n";
+      last_ = now;
+    }
+    return true;
+  }
+
+ private:
+  ClassroomRobot& robot_;
+  std::uint64_t seen_ = 0;
+  std::chrono::steady_clock::time_point last_;
+};
+
+}  // namespace
+
+bool HttpApi::authorised(const std::string& authorization) const {
+  return settings_.token.empty() || constant_time_equal(authorization, "Bearer " + settings_.token);
+}
+
+StreamOpening HttpApi::open_stream(const RequestHead& head) {
+  static const std::regex stream_path{R"(/api/robots/([^/]+)/telemetry)"};
+  std::smatch m;
+  StreamOpening o;
+  if (head.method != "GET" || !std::regex_match(head.path, m, stream_path)) return o;  // routed as usual
+  if (!authorised(head.header("authorization"))) {
+    o.status = 401;
+    o.error_body = json{{"error", "this server needs \"Authorization: Bearer <token>\""}}.dump() + "\n";
+    return o;
+  }
+  auto* r = find(m[1]);
+  if (r == nullptr) {
+    o.status = 404;
+    o.error_body = json{{"error", fmt::format("no robot named '{}'", std::string{m[1]})}}.dump(
+                       -1, ' ', false, json::error_handler_t::replace) + "\n";
+    return o;
+  }
+  o.status = 200;
+  o.stream = std::make_unique<TelemetryStream>(*r);
+  return o;
+}
+
 HttpApi::HttpApi(const ServerSettings& settings, std::vector<std::unique_ptr<ClassroomRobot>>& robots)
-    : settings_(settings), robots_(robots), server_(std::make_unique<httplib::Server>()) {
-  auto& s = *server_;
+    : settings_(settings), robots_(robots), router_(std::make_unique<HttpRouter>()) {
+  HttpServerOptions options;
+  options.max_streams = settings.max_streams;
+  options.tls_cert_file = settings.tls_cert_file;
+  options.tls_key_file = settings.tls_key_file;
+  server_ = std::make_unique<HttpServer>(*router_, options,
+                                         [this](const RequestHead& head) { return open_stream(head); });
+  auto& s = *router_;
   s.set_payload_max_length(16 * 1024);
   s.set_pre_routing_handler([this](const httplib::Request& req, httplib::Response& res) {
     // The page and its scripts hold no data: they load without the token, the API asks for it.
     const bool page = req.path == "/" || req.path.rfind("/static/", 0) == 0;
     if (settings_.token.empty() || page) return httplib::Server::HandlerResponse::Unhandled;
-    const auto auth = req.get_header_value("Authorization");
-    if (!constant_time_equal(auth, "Bearer " + settings_.token)) {
+    if (!authorised(req.get_header_value("Authorization"))) {
       error(res, 401, "this server needs \"Authorization: Bearer <token>\"");
       return httplib::Server::HandlerResponse::Handled;
     }
@@ -174,10 +242,12 @@ HttpApi::HttpApi(const ServerSettings& settings, std::vector<std::unique_ptr<Cla
     if (!r) return;
     if (req.matches[2] == "start") {
       r->start();
-    } else {
-      r->stop();
+      return ok(res);
     }
-    ok(res);
+    // Answered when the run has ended and the brick has confirmed the motors stopped (or
+    // after a second: a robot that does not answer is in "state" and "last_error").
+    const auto stopped = r->stop_and_wait(std::chrono::seconds{1});
+    ok(res, {{"ok", true}, {"state", to_string(stopped.state)}, {"motors_stopped", stopped.motors_stopped}});
   });
   s.Post(R"(/api/robots/([^/]+)/setpoint)", [this](const httplib::Request& req, httplib::Response& res) {
     auto* r = robot_or_404(req, res);
@@ -222,30 +292,6 @@ HttpApi::HttpApi(const ServerSettings& settings, std::vector<std::unique_ptr<Cla
     }
     r->set_gains(ge, gr, gu);
     ok(res);
-  });
-  s.Get(R"(/api/robots/([^/]+)/telemetry)", [this](const httplib::Request& req, httplib::Response& res) {
-    auto* r = robot_or_404(req, res);
-    if (!r) return;
-    res.set_header("Cache-Control", "no-cache");
-    auto seq = std::make_shared<std::uint64_t>(0);
-    auto last = std::make_shared<std::chrono::steady_clock::time_point>();
-    r->add_viewer();  // the releaser below, called however the stream ends, removes it
-    res.set_chunked_content_provider("text/event-stream", [r, seq, last](std::size_t, httplib::DataSink& sink) {
-      // At most 20 events a second, whatever the robot's rate (the robot's rows come as
-      // often while a stream is open: ClassroomRobot::kStreamWakeSeconds).
-      const auto next = *last + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
-                                    std::chrono::duration<double>(ClassroomRobot::kStreamWakeSeconds));
-      if (std::chrono::steady_clock::now() < next) std::this_thread::sleep_until(next);
-      std::uint64_t now_seq = 0;
-      auto row = r->wait_row(*seq, std::chrono::milliseconds{1000}, now_seq);
-      *seq = now_seq;
-      std::string chunk = ": waiting\n\n";
-      if (row) {
-        chunk = "data: " + telemetry_json(*row, r->snapshot().state).dump() + "\n\n";
-        *last = std::chrono::steady_clock::now();
-      }
-      return sink.write(chunk.data(), chunk.size());
-    }, [r](bool) { r->remove_viewer(); });
   });
   s.Get("/metrics", [this](const httplib::Request&, httplib::Response& res) {
     std::string out;
@@ -294,11 +340,11 @@ ClassroomRobot* HttpApi::find(const std::string& name) {
   return nullptr;
 }
 
-int HttpApi::bind(const std::string& host, int port) {
-  return port == 0 ? server_->bind_to_any_port(host) : (server_->bind_to_port(host, port) ? port : -1);
-}
+Result<int, std::string> HttpApi::bind(const std::string& host, int port) { return server_->bind(host, port); }
 
-void HttpApi::serve() { server_->listen_after_bind(); }
+const HttpCounters& HttpApi::counters() const { return server_->counters(); }
+
+void HttpApi::serve() { server_->serve(); }
 
 void HttpApi::stop() {
   if (server_) server_->stop();

@@ -5,11 +5,13 @@
 //   POST /api/robots/{name}/setpoint    {"target_deg": N} or {"waypoints": [[x, y], ...]}
 //   POST /api/robots/{name}/gains       {"ge": .., "gr": .., "gu": ..}
 //   POST /api/robots/{name}/start, /stop
-//   GET  /api/robots/{name}/telemetry   Server-Sent Events, one `data: {json}` per cycle, 20 a second at most
+//   GET  /api/robots/{name}/telemetry   Server-Sent Events, one `data: {json}` per new row, 20 a second at most
 //   GET  /metrics                       Prometheus text, names prefixed nxtloop_
 // Malformed JSON, wrong types and out-of-range values get 400 with a message and change
 // nothing; an unknown robot 404; bodies over 16 KiB 413. With a token, every request needs
-// "Authorization: Bearer <token>" (compared in constant time), else 401.
+// "Authorization: Bearer <token>" (compared in constant time), else 401. POST .../stop
+// answers when the run has ended (at most a second): {"ok", "state", "motors_stopped"}.
+// The sockets, streams, timeouts and the order requests are served in: daemon/http_server.hpp.
 #pragma once
 
 #include <memory>
@@ -19,30 +21,42 @@
 #include "daemon/classroom_config.hpp"
 #include "daemon/classroom_robot.hpp"
 
+#include "protocol/result.hpp"
+
 namespace httplib {
-class Server;
 struct Request;
 struct Response;
 }
 
 namespace nxtloop::daemon {
 
+struct RequestHead;
+struct StreamOpening;
+struct HttpCounters;
+class HttpRouter;
+class HttpServer;
+
 class HttpApi {
  public:
   HttpApi(const ServerSettings& settings, std::vector<std::unique_ptr<ClassroomRobot>>& robots);
   ~HttpApi();
-  // Binds the listening socket; port 0 picks a free one. Returns the port, or -1.
-  int bind(const std::string& host, int port);
+  // Binds the listening socket (and loads the TLS certificate, if configured); port 0
+  // picks a free one. Returns the port, or what failed.
+  Result<int, std::string> bind(const std::string& host, int port);
   // Serves until stop(); call after bind.
   void serve();
   void stop();
+  const HttpCounters& counters() const;
 
  private:
+  StreamOpening open_stream(const RequestHead& head);
+  bool authorised(const std::string& authorization) const;
   ClassroomRobot* find(const std::string& name);
   ClassroomRobot* robot_or_404(const httplib::Request& req, httplib::Response& res);
   ServerSettings settings_;
   std::vector<std::unique_ptr<ClassroomRobot>>& robots_;
-  std::unique_ptr<httplib::Server> server_;
+  std::unique_ptr<HttpRouter> router_;
+  std::unique_ptr<HttpServer> server_;
 };
 
 // Equal strings in a time that depends only on their lengths.

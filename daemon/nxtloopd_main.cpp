@@ -63,10 +63,14 @@ int main(int argc, char** argv) {
   std::vector<std::unique_ptr<daemon::ClassroomRobot>> robots;
   for (const auto& r : config->robots) robots.push_back(std::make_unique<daemon::ClassroomRobot>(r, config->server.log_dir));
   daemon::HttpApi api{config->server, robots};
-  const int port = api.bind(config->server.host, config->server.port);
-  if (port < 0) {
-    fmt::print(stderr, "nxtloopd: cannot listen on {}\n", config->server.listen);
+  const auto bound = api.bind(config->server.host, config->server.port);
+  if (!bound) {
+    fmt::print(stderr, "nxtloopd: {}\n", bound.error());
     return 1;
+  }
+  const int port = *bound;
+  if (const auto warning = daemon::plain_http_warning(config->server); !warning.empty()) {
+    fmt::print(stderr, "nxtloopd: warning: {}\n", warning);
   }
   for (auto& r : robots) r->start_thread();
   std::thread waiter{[&] {
@@ -75,7 +79,9 @@ int main(int argc, char** argv) {
     fmt::print(stderr, "nxtloopd: {}: stopping every robot\n", sig == SIGINT ? "SIGINT" : "SIGTERM");
     api.stop();
   }};
-  fmt::print("ready http://{}:{}/ ({} robots)\n", config->server.host, port, robots.size());
+  const bool v6 = config->server.host.find(':') != std::string::npos;
+  fmt::print("ready {}://{}{}{}:{}/ ({} robots)\n", config->server.tls_cert_file.empty() ? "http" : "https",
+             v6 ? "[" : "", config->server.host, v6 ? "]" : "", port, robots.size());
   std::fflush(stdout);
   api.serve();
   for (auto& r : robots) r->shut_down();  // motors stopped, CSVs flushed

@@ -54,7 +54,8 @@ struct Classroom {
     config = *cfg;
     for (const auto& r : config.robots) robots.push_back(std::make_unique<ClassroomRobot>(r, config.server.log_dir));
     api = std::make_unique<HttpApi>(config.server, robots);
-    port = api->bind("127.0.0.1", 0);
+    const auto bound = api->bind("127.0.0.1", 0);
+    port = bound ? *bound : -1;
     for (auto& r : robots) r->start_thread();
     server = std::thread{[this] { api->serve(); }};
     client = std::make_unique<httplib::Client>("127.0.0.1", port);

@@ -1,0 +1,754 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+#include "daemon/http_server.hpp"
+
+#include <arpa/inet.h>
+#include <fcntl.h>
+#include <netdb.h>
+#include <netinet/in.h>
+#include <netinet/tcp.h>
+#include <openssl/err.h>
+#include <openssl/ssl.h>
+#include <sys/epoll.h>
+#include <sys/eventfd.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <fmt/format.h>
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <cerrno>
+#include <chrono>
+#include <condition_variable>
+#include <cstring>
+#include <deque>
+#include <mutex>
+#include <thread>
+#include <unordered_map>
+
+#include "protocol/logging.hpp"
+
+namespace nxtloop::daemon {
+
+std::string RequestHead::header(std::string_view lower_name) const {
+  for (const auto& [k, v] : headers) {
+    if (k == lower_name) return v;
+  }
+  return {};
+}
+
+namespace {
+
+std::string lower(std::string_view s) {
+  std::string out{s};
+  for (auto& c : out) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return out;
+}
+
+std::string_view trim(std::string_view s) {
+  while (!s.empty() && (s.front() == ' ' || s.front() == '\t')) s.remove_prefix(1);
+  while (!s.empty() && (s.back() == ' ' || s.back() == '\t' || s.back() == '\r')) s.remove_suffix(1);
+  return s;
+}
+
+int hex_value(char c) {
+  if (c >= '0' && c <= '9') return c - '0';
+  if (c >= 'a' && c <= 'f') return c - 'a' + 10;
+  if (c >= 'A' && c <= 'F') return c - 'A' + 10;
+  return -1;
+}
+
+std::string percent_decode(std::string_view s) {
+  std::string out;
+  for (std::size_t i = 0; i < s.size(); ++i) {
+    if (s[i] == '%' && i + 2 < s.size() && hex_value(s[i + 1]) >= 0 && hex_value(s[i + 2]) >= 0) {
+      out += static_cast<char>(hex_value(s[i + 1]) * 16 + hex_value(s[i + 2]));
+      i += 2;
+    } else {
+      out += s[i];
+    }
+  }
+  return out;
+}
+
+bool all_digits(std::string_view s) {
+  return !s.empty() && s.size() <= 18 && std::all_of(s.begin(), s.end(), [](char c) { return c >= '0' && c <= '9'; });
+}
+
+RequestExtent fail(int status, std::string why) {
+  RequestExtent x;
+  x.error_status = status;
+  x.error = std::move(why);
+  return x;
+}
+
+// Where a chunked body ends (RFC 9112 7.1), from `at`: its length, 0 if incomplete, or an error.
+RequestExtent chunked_extent(std::string_view b, std::size_t at, std::size_t max_body) {
+  std::size_t body = 0;
+  for (;;) {
+    const auto eol = b.find("\r\n", at);
+    if (eol == std::string_view::npos) {
+      if (b.size() - at > 64) return fail(400, "a chunk size line over 64 bytes");
+      return {};
+    }
+    auto size_text = b.substr(at, eol - at);
+    if (const auto semi = size_text.find(';'); semi != std::string_view::npos) size_text = size_text.substr(0, semi);
+    size_text = trim(size_text);
+    if (size_text.empty() || size_text.size() > 8) return fail(400, "a bad chunk size");
+    std::size_t size = 0;
+    for (char c : size_text) {
+      const int h = hex_value(c);
+      if (h < 0) return fail(400, "a bad chunk size");
+      size = size * 16 + static_cast<std::size_t>(h);
+    }
+    at = eol + 2;
+    if (size == 0) {
+      // Trailer fields, then an empty line.
+      for (;;) {
+        const auto end = b.find("\r\n", at);
+        if (end == std::string_view::npos) return {};
+        const bool empty = end == at;
+        at = end + 2;
+        if (empty) break;
+      }
+      RequestExtent x;
+      x.complete = true;
+      x.length = at;
+      return x;
+    }
+    body += size;
+    if (body > max_body) return fail(413, fmt::format("request body over {} KiB", max_body / 1024));
+    if (b.size() < at + size + 2) return {};
+    if (b.substr(at + size, 2) != "\r\n") return fail(400, "a chunk not followed by CRLF");
+    at += size + 2;
+  }
+}
+
+}  // namespace
+
+RequestExtent request_extent(std::string_view b, std::size_t max_head, std::size_t max_body) {
+  const auto crlf = b.find("\r\n\r\n");
+  const auto lf = b.find("\n\n");
+  std::size_t end = std::string_view::npos, sep = 0;
+  if (crlf != std::string_view::npos && (lf == std::string_view::npos || crlf < lf)) {
+    end = crlf, sep = 4;
+  } else if (lf != std::string_view::npos) {
+    end = lf, sep = 2;
+  }
+  if (end == std::string_view::npos) {
+    if (b.size() > max_head) return fail(431, fmt::format("request line and headers over {} KiB", max_head / 1024));
+    return {};
+  }
+  if (end > max_head) return fail(431, fmt::format("request line and headers over {} KiB", max_head / 1024));
+  RequestExtent x;
+  const std::string_view head = b.substr(0, end);
+  std::size_t pos = 0;
+  bool first = true;
+  std::string content_length, transfer_encoding;
+  int lengths = 0;
+  while (pos <= head.size()) {
+    auto nl = head.find('\n', pos);
+    if (nl == std::string_view::npos) nl = head.size();
+    std::string_view line = head.substr(pos, nl - pos);
+    if (!line.empty() && line.back() == '\r') line.remove_suffix(1);
+    pos = nl + 1;
+    if (first) {
+      first = false;
+      const auto sp1 = line.find(' ');
+      const auto sp2 = sp1 == std::string_view::npos ? sp1 : line.find(' ', sp1 + 1);
+      if (sp1 == std::string_view::npos || sp2 == std::string_view::npos || sp1 == 0 || sp2 == sp1 + 1 ||
+          line.substr(sp2 + 1).rfind("HTTP/", 0) != 0) {
+        return fail(400, "a malformed request line");
+      }
+      x.head.method = std::string{line.substr(0, sp1)};
+      x.head.target = std::string{line.substr(sp1 + 1, sp2 - sp1 - 1)};
+      x.head.path = percent_decode(x.head.target.substr(0, x.head.target.find('?')));
+      continue;
+    }
+    if (line.empty()) continue;
+    if (line.front() == ' ' || line.front() == '\t') return fail(400, "folded header lines are not accepted");
+    const auto colon = line.find(':');
+    if (colon == std::string_view::npos || colon == 0) return fail(400, "a header line without a name");
+    auto name = lower(trim(line.substr(0, colon)));
+    auto value = std::string{trim(line.substr(colon + 1))};
+    if (name == "content-length") {
+      if (lengths++ > 0 && value != content_length) return fail(400, "two different Content-Length headers");
+      content_length = value;
+    } else if (name == "transfer-encoding") {
+      transfer_encoding = lower(value);
+    }
+    x.head.headers.emplace_back(std::move(name), std::move(value));
+  }
+  const std::size_t body_start = end + sep;
+  if (!transfer_encoding.empty()) {
+    if (lengths > 0) return fail(400, "both Content-Length and Transfer-Encoding");
+    if (transfer_encoding != "chunked") return fail(400, "Transfer-Encoding other than chunked");
+    auto c = chunked_extent(b, body_start, max_body);
+    c.head = std::move(x.head);
+    return c;
+  }
+  std::size_t length = 0;
+  if (lengths > 0) {
+    if (!all_digits(content_length)) return fail(400, "a bad Content-Length");
+    length = std::stoull(content_length);
+    if (length > max_body) return fail(413, fmt::format("request body over {} KiB", max_body / 1024));
+  }
+  x.length = body_start + length;
+  x.complete = b.size() >= x.length;
+  return x;
+}
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+const char* reason(int status) {
+  switch (status) {
+    case 200: return "OK";
+    case 400: return "Bad Request";
+    case 401: return "Unauthorized";
+    case 404: return "Not Found";
+    case 408: return "Request Timeout";
+    case 413: return "Payload Too Large";
+    case 431: return "Request Header Fields Too Large";
+    case 503: return "Service Unavailable";
+    default: return "Error";
+  }
+}
+
+std::string json_error(const std::string& message) {
+  return nlohmann::json{{"error", message}}.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace) + "\n";
+}
+
+// A response the loop writes itself (errors before routing); the connection then closes.
+std::string loop_response(int status, const std::string& body, const std::string& extra_headers = {}) {
+  return fmt::format("HTTP/1.1 {} {}\r\nContent-Type: application/json\r\nContent-Length: {}\r\n{}Connection: close\r\n\r\n{}",
+                     status, reason(status), body.size(), extra_headers, body);
+}
+
+// The request, as a stream cpp-httplib's parser reads from and its writer writes into.
+class MemoryStream final : public httplib::Stream {
+ public:
+  MemoryStream(std::string_view in, std::string& out, const std::string& ip, int port, int fd)
+      : in_(in), out_(out), ip_(ip), port_(port), fd_(fd) {}
+  bool is_readable() const override { return at_ < in_.size(); }
+  bool is_writable() const override { return true; }
+  ssize_t read(char* ptr, size_t size) override {
+    const auto n = std::min(size, in_.size() - at_);
+    std::memcpy(ptr, in_.data() + at_, n);
+    at_ += n;
+    return static_cast<ssize_t>(n);
+  }
+  ssize_t write(const char* ptr, size_t size) override {
+    out_.append(ptr, size);
+    return static_cast<ssize_t>(size);
+  }
+  void get_remote_ip_and_port(std::string& ip, int& port) const override { ip = ip_, port = port_; }
+  void get_local_ip_and_port(std::string& ip, int& port) const override { ip.clear(), port = 0; }
+  socket_t socket() const override { return fd_; }
+
+ private:
+  std::string_view in_;
+  std::size_t at_ = 0;
+  std::string& out_;
+  const std::string& ip_;
+  int port_;
+  int fd_;
+};
+
+enum class State { Reading, Working, Responding, Streaming };
+
+struct Connection {
+  int fd = -1;
+  std::uint64_t id = 0;
+  SSL* ssl = nullptr;
+  std::string ip;
+  int port = 0;
+  State state = State::Reading;
+  std::string in, out;
+  std::size_t out_at = 0;
+  bool close_after_write = false;
+  bool tls_read_wants_write = false, tls_write_wants_read = false;
+  Clock::time_point request_began{}, last_progress{};
+  std::unique_ptr<EventStream> stream;
+  std::uint32_t interest = 0;
+  bool counted_stream = false;
+  std::size_t pending() const { return out.size() - out_at; }
+};
+
+struct Job {
+  std::uint64_t id;
+  int fd;
+  std::string request;
+  std::string ip;
+  int port;
+};
+
+struct Done {
+  std::uint64_t id;
+  int fd;
+  std::string response;
+  bool close;
+};
+
+}  // namespace
+
+struct HttpServer::Impl {
+  HttpServer& self;
+  HttpRouter& router;
+  HttpServerOptions opt;
+  StreamOpener opener;
+  int listen_fd = -1, epoll_fd = -1, wake_fd = -1;
+  SSL_CTX* tls = nullptr;
+  std::unordered_map<int, std::unique_ptr<Connection>> conns;
+  std::uint64_t next_id = 1;
+  std::atomic<bool> stopping{false};
+
+  // The workers' queues: control first.
+  std::mutex jobs_mutex;
+  std::condition_variable jobs_cv;
+  std::deque<Job> control, queries;
+  bool workers_quit = false;
+  std::vector<std::thread> workers;
+  std::mutex done_mutex;
+  std::vector<Done> done;
+
+  Impl(HttpServer& s, HttpRouter& r, HttpServerOptions o, StreamOpener op)
+      : self(s), router(r), opt(std::move(o)), opener(std::move(op)) {}
+
+  ~Impl() {
+    {
+      std::lock_guard lock{jobs_mutex};
+      workers_quit = true;
+    }
+    jobs_cv.notify_all();
+    for (auto& w : workers) w.join();
+    for (auto& [fd, c] : conns) drop(*c, false);
+    conns.clear();
+    for (int fd : {listen_fd, epoll_fd, wake_fd}) {
+      if (fd >= 0) ::close(fd);
+    }
+    if (tls) SSL_CTX_free(tls);
+  }
+
+  void wake() const {
+    const std::uint64_t one = 1;
+    [[maybe_unused]] auto n = ::write(wake_fd, &one, sizeof one);
+  }
+
+  void worker() {
+    for (;;) {
+      Job job;
+      {
+        std::unique_lock lock{jobs_mutex};
+        jobs_cv.wait(lock, [&] { return workers_quit || !control.empty() || !queries.empty(); });
+        if (workers_quit) return;
+        auto& q = control.empty() ? queries : control;
+        job = std::move(q.front());
+        q.pop_front();
+      }
+      Done d{job.id, job.fd, {}, false};
+      MemoryStream strm{job.request, d.response, job.ip, job.port, job.fd};
+      bool closed = false;
+      const bool kept = router.process_request(strm, false, closed, nullptr);
+      d.close = closed || !kept;
+      {
+        std::lock_guard lock{done_mutex};
+        done.push_back(std::move(d));
+      }
+      wake();
+    }
+  }
+
+  // ---- socket I/O, plain or TLS: >0 bytes, 0 the peer closed, -1 would block, -2 failed.
+  ssize_t io_read(Connection& c, char* buf, std::size_t n) {
+    if (!c.ssl) {
+      const auto r = ::recv(c.fd, buf, n, 0);
+      if (r >= 0) return r;
+      return errno == EAGAIN || errno == EWOULDBLOCK || errno == EINTR ? -1 : -2;
+    }
+    c.tls_read_wants_write = false;
+    const int r = SSL_read(c.ssl, buf, static_cast<int>(n));
+    if (r > 0) return r;
+    switch (SSL_get_error(c.ssl, r)) {
+      case SSL_ERROR_WANT_READ: return -1;
+      case SSL_ERROR_WANT_WRITE: c.tls_read_wants_write = true; return -1;
+      case SSL_ERROR_ZERO_RETURN: return 0;
+      default: ERR_clear_error(); return -2;
+    }
+  }
+  ssize_t io_write(Connection& c, const char* buf, std::size_t n) {
+    if (!c.ssl) {
+      const auto r = ::send(c.fd, buf, n, MSG_NOSIGNAL);
+      if (r >= 0) return r;
+      return errno == EAGAIN || errno == EWOULDBLOCK || errno == EINTR ? -1 : -2;
+    }
+    c.tls_write_wants_read = false;
+    const int r = SSL_write(c.ssl, buf, static_cast<int>(n));
+    if (r > 0) return r;
+    switch (SSL_get_error(c.ssl, r)) {
+      case SSL_ERROR_WANT_WRITE: return -1;
+      case SSL_ERROR_WANT_READ: c.tls_write_wants_read = true; return -1;
+      default: ERR_clear_error(); return -2;
+    }
+  }
+
+  void set_interest(Connection& c) {
+    std::uint32_t want = 0;
+    if (c.state == State::Reading || c.state == State::Streaming || c.tls_write_wants_read) want |= EPOLLIN;
+    if (c.pending() > 0 || c.tls_read_wants_write) want |= EPOLLOUT;
+    if (want == c.interest) return;
+    epoll_event ev{};
+    ev.events = want;
+    ev.data.fd = c.fd;
+    ::epoll_ctl(epoll_fd, EPOLL_CTL_MOD, c.fd, &ev);
+    c.interest = want;
+  }
+
+  void drop(Connection& c, bool count = true) {
+    if (c.counted_stream) self.counters_.streams.fetch_sub(1, std::memory_order_relaxed);
+    if (count) self.counters_.connections.fetch_sub(1, std::memory_order_relaxed);
+    c.stream.reset();
+    if (c.ssl) {
+      SSL_shutdown(c.ssl);  // one close_notify, not waited for
+      SSL_free(c.ssl);
+    }
+    ::epoll_ctl(epoll_fd, EPOLL_CTL_DEL, c.fd, nullptr);
+    ::close(c.fd);
+  }
+  void close_conn(int fd) {
+    auto it = conns.find(fd);
+    if (it == conns.end()) return;
+    drop(*it->second);
+    conns.erase(it);
+  }
+
+  // Writes what is pending; false if the connection failed.
+  bool flush(Connection& c) {
+    while (c.pending() > 0) {
+      const auto n = io_write(c, c.out.data() + c.out_at, c.pending());
+      if (n == -1) break;
+      if (n <= 0) return false;
+      c.out_at += static_cast<std::size_t>(n);
+      c.last_progress = Clock::now();
+    }
+    if (c.pending() == 0) {
+      c.out.clear();
+      c.out_at = 0;
+    } else if (c.out_at > (64u << 10)) {
+      c.out.erase(0, c.out_at);
+      c.out_at = 0;
+    }
+    return true;
+  }
+
+  // Reads what has arrived; false if the peer closed or failed.
+  bool fill(Connection& c) {
+    char buf[16384];
+    for (;;) {
+      const auto n = io_read(c, buf, sizeof buf);
+      if (n == -1) return true;
+      if (n <= 0) return false;
+      if (c.state == State::Streaming) {
+        // A stream's client has nothing more to say: what it sends is read and dropped,
+        // so that its hanging up is seen.
+        continue;
+      }
+      if (c.in.empty()) c.request_began = Clock::now();
+      c.in.append(buf, static_cast<std::size_t>(n));
+      // Past a whole request's limits the extent check answers; stop reading more than that.
+      if (c.in.size() > opt.max_head_bytes + opt.max_body_bytes + 65536) return true;
+    }
+  }
+
+  void answer_and_close(Connection& c, int status, const std::string& body, const std::string& headers = {}) {
+    c.out += loop_response(status, body, headers);
+    c.close_after_write = true;
+    c.state = State::Responding;
+    c.in.clear();
+  }
+
+  // Looks at the bytes read for a whole request, and sends it on.
+  void dispatch(Connection& c) {
+    while (c.state == State::Reading && !c.in.empty()) {
+      // Empty lines before a request line are ignored (RFC 9112 2.2).
+      const auto start = c.in.find_first_not_of("\r\n");
+      if (start == std::string::npos) {
+        c.in.clear();
+        return;
+      }
+      if (start > 0) c.in.erase(0, start);
+      auto x = request_extent(c.in, opt.max_head_bytes, opt.max_body_bytes);
+      if (x.error_status != 0) return answer_and_close(c, x.error_status, json_error(x.error));
+      if (!x.complete) return;
+      auto opening = opener ? opener(x.head) : StreamOpening{};
+      if (opening.status != 0 && opening.status != 200) {
+        c.out += loop_response(opening.status, opening.error_body);
+        c.close_after_write = true;
+        c.state = State::Responding;
+        c.in.clear();
+        return;
+      }
+      if (opening.status == 200) {
+        if (self.counters_.streams.load() >= opt.max_streams) {
+          self.counters_.refused_streams.fetch_add(1, std::memory_order_relaxed);
+          return answer_and_close(c, 503,
+                                  json_error(fmt::format("{} telemetry streams are open, the most this server holds; "
+                                                         "try again later",
+                                                         opt.max_streams)),
+                                  "Retry-After: 5\r\n");
+        }
+        self.counters_.streams.fetch_add(1, std::memory_order_relaxed);
+        c.counted_stream = true;
+        c.stream = std::move(opening.stream);
+        c.state = State::Streaming;
+        c.in.clear();
+        // The body runs until the connection closes (no length, no chunks): what
+        // EventSource reads, and what any HTTP/1.1 client reads to the end.
+        c.out += "HTTP/1.1 200 OK\r\nContent-Type: text/event-stream\r\nCache-Control: no-cache\r\n"
+                 "X-Accel-Buffering: no\r\nConnection: close\r\n\r\n";
+        if (!c.stream->poll(c.out)) c.close_after_write = true;
+        return;
+      }
+      Job job{c.id, c.fd, c.in.substr(0, x.length), c.ip, c.port};
+      c.in.erase(0, x.length);
+      c.request_began = Clock::now();
+      c.state = State::Working;
+      const bool is_control = x.head.method == "POST";
+      (is_control ? self.counters_.control_requests : self.counters_.query_requests)
+          .fetch_add(1, std::memory_order_relaxed);
+      {
+        std::lock_guard lock{jobs_mutex};
+        (is_control ? control : queries).push_back(std::move(job));
+      }
+      jobs_cv.notify_one();
+    }
+  }
+
+  // Everything a connection can do now; false: close it.
+  bool pump(Connection& c) {
+    if (!flush(c)) return false;
+    if (c.state == State::Reading || c.state == State::Streaming) {
+      const bool open = fill(c);
+      if (!open) return false;
+    }
+    if (c.state == State::Responding && c.pending() == 0) {
+      if (c.close_after_write) return false;
+      c.state = State::Reading;
+      c.last_progress = Clock::now();
+    }
+    if (c.state == State::Reading) dispatch(c);
+    if (!flush(c)) return false;
+    if (c.state == State::Responding && c.pending() == 0 && c.close_after_write) return false;
+    if (c.state == State::Streaming && c.pending() == 0 && c.close_after_write) return false;
+    set_interest(c);
+    return true;
+  }
+
+  void accept_all() {
+    for (;;) {
+      sockaddr_storage addr{};
+      socklen_t len = sizeof addr;
+      const int fd = ::accept4(listen_fd, reinterpret_cast<sockaddr*>(&addr), &len, SOCK_NONBLOCK | SOCK_CLOEXEC);
+      if (fd < 0) return;  // EAGAIN, or a connection gone before it was taken
+      if (conns.size() >= opt.max_connections) {
+        self.counters_.refused_connections.fetch_add(1, std::memory_order_relaxed);
+        const auto r = loop_response(503, json_error("too many connections"), "Retry-After: 5\r\n");
+        [[maybe_unused]] auto n = ::send(fd, r.data(), r.size(), MSG_NOSIGNAL | MSG_DONTWAIT);
+        ::close(fd);
+        continue;
+      }
+      const int one = 1;
+      ::setsockopt(fd, IPPROTO_TCP, TCP_NODELAY, &one, sizeof one);
+      auto c = std::make_unique<Connection>();
+      c->fd = fd;
+      c->id = next_id++;
+      char host[NI_MAXHOST] = "", serv[NI_MAXSERV] = "";
+      if (::getnameinfo(reinterpret_cast<sockaddr*>(&addr), len, host, sizeof host, serv, sizeof serv,
+                        NI_NUMERICHOST | NI_NUMERICSERV) == 0) {
+        c->ip = host;
+        c->port = std::atoi(serv);
+      }
+      c->last_progress = c->request_began = Clock::now();
+      if (tls) {
+        c->ssl = SSL_new(tls);
+        SSL_set_fd(c->ssl, fd);
+        SSL_set_accept_state(c->ssl);
+        SSL_set_mode(c->ssl, SSL_MODE_ENABLE_PARTIAL_WRITE | SSL_MODE_ACCEPT_MOVING_WRITE_BUFFER);
+      }
+      epoll_event ev{};
+      ev.events = EPOLLIN;
+      ev.data.fd = fd;
+      c->interest = EPOLLIN;
+      ::epoll_ctl(epoll_fd, EPOLL_CTL_ADD, fd, &ev);
+      self.counters_.connections.fetch_add(1, std::memory_order_relaxed);
+      conns.emplace(fd, std::move(c));
+    }
+  }
+
+  void take_done() {
+    std::vector<Done> finished;
+    {
+      std::lock_guard lock{done_mutex};
+      finished.swap(done);
+    }
+    for (auto& d : finished) {
+      auto it = conns.find(d.fd);
+      if (it == conns.end() || it->second->id != d.id) continue;
+      auto& c = *it->second;
+      c.out += d.response;
+      c.close_after_write = d.close;
+      c.state = State::Responding;
+      c.last_progress = Clock::now();
+      if (!pump(c)) close_conn(c.fd);
+    }
+  }
+
+  void tick() {
+    const auto now = Clock::now();
+    const auto secs = [](double s) { return std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(s)); };
+    std::vector<int> gone;
+    for (auto& [fd, cp] : conns) {
+      auto& c = *cp;
+      if (c.state == State::Streaming && !c.close_after_write) {
+        if (c.pending() > opt.stream_backlog_bytes) {
+          self.counters_.slow_readers_cut.fetch_add(1, std::memory_order_relaxed);
+          gone.push_back(fd);
+          continue;
+        }
+        const auto before = c.pending();
+        if (!c.stream->poll(c.out)) c.close_after_write = true;
+        if (c.pending() != before && before == 0) c.last_progress = now;
+        if (!pump(c)) {
+          gone.push_back(fd);
+          continue;
+        }
+      }
+      if (c.pending() > 0 && now - c.last_progress > secs(opt.write_timeout_s)) {
+        self.counters_.slow_readers_cut.fetch_add(1, std::memory_order_relaxed);
+        gone.push_back(fd);
+      } else if (c.state == State::Reading && !c.in.empty() && now - c.request_began > secs(opt.request_timeout_s)) {
+        self.counters_.timed_out.fetch_add(1, std::memory_order_relaxed);
+        answer_and_close(c, 408, json_error(fmt::format("the request did not arrive within {} s", opt.request_timeout_s)));
+        if (!pump(c)) gone.push_back(fd);
+      } else if (c.state == State::Reading && c.in.empty() && now - c.last_progress > secs(opt.idle_timeout_s)) {
+        gone.push_back(fd);
+      }
+    }
+    for (int fd : gone) close_conn(fd);
+  }
+
+  void loop() {
+    epoll_event events[64];
+    auto next_tick = Clock::now();
+    while (!stopping.load()) {
+      const auto now = Clock::now();
+      if (now >= next_tick) {
+        tick();
+        next_tick = now + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(opt.stream_tick_s));
+      }
+      const auto wait_ms = std::max<long>(
+          0, static_cast<long>(std::chrono::ceil<std::chrono::milliseconds>(next_tick - Clock::now()).count()));
+      const int n = ::epoll_wait(epoll_fd, events, 64, static_cast<int>(wait_ms));
+      for (int i = 0; i < n; ++i) {
+        const int fd = events[i].data.fd;
+        if (fd == listen_fd) {
+          accept_all();
+        } else if (fd == wake_fd) {
+          std::uint64_t v;
+          [[maybe_unused]] auto r = ::read(wake_fd, &v, sizeof v);
+          take_done();
+        } else if (auto it = conns.find(fd); it != conns.end()) {
+          if (!pump(*it->second)) close_conn(fd);
+        }
+      }
+    }
+  }
+};
+
+HttpServer::HttpServer(HttpRouter& router, HttpServerOptions options, StreamOpener opener)
+    : impl_(std::make_unique<Impl>(*this, router, std::move(options), std::move(opener))) {}
+
+HttpServer::~HttpServer() = default;
+
+bool HttpServer::tls() const { return impl_->tls != nullptr; }
+
+Result<int, std::string> HttpServer::bind(const std::string& host, int port) {
+  auto& m = *impl_;
+  if (m.opt.tls_cert_file.empty() != m.opt.tls_key_file.empty()) {
+    return std::string{"TLS needs both tls_cert_file and tls_key_file"};
+  }
+  if (!m.opt.tls_cert_file.empty()) {
+    m.tls = SSL_CTX_new(TLS_server_method());
+    SSL_CTX_set_min_proto_version(m.tls, TLS1_2_VERSION);
+    const auto ssl_error = [] {
+      char text[256] = "";
+      ERR_error_string_n(ERR_get_error(), text, sizeof text);
+      ERR_clear_error();
+      return std::string{text};
+    };
+    if (SSL_CTX_use_certificate_chain_file(m.tls, m.opt.tls_cert_file.c_str()) != 1) {
+      return fmt::format("cannot load the TLS certificate {}: {}", m.opt.tls_cert_file, ssl_error());
+    }
+    if (SSL_CTX_use_PrivateKey_file(m.tls, m.opt.tls_key_file.c_str(), SSL_FILETYPE_PEM) != 1) {
+      return fmt::format("cannot load the TLS key {}: {}", m.opt.tls_key_file, ssl_error());
+    }
+    if (SSL_CTX_check_private_key(m.tls) != 1) {
+      return fmt::format("the TLS key {} does not match the certificate {}", m.opt.tls_key_file, m.opt.tls_cert_file);
+    }
+  }
+  addrinfo hints{};
+  hints.ai_family = AF_UNSPEC;
+  hints.ai_socktype = SOCK_STREAM;
+  hints.ai_flags = AI_PASSIVE | AI_NUMERICSERV;
+  addrinfo* found = nullptr;
+  const std::string service = std::to_string(port);
+  if (int e = ::getaddrinfo(host.empty() ? nullptr : host.c_str(), service.c_str(), &hints, &found); e != 0) {
+    return fmt::format("cannot listen on {}:{}: {}", host, port, ::gai_strerror(e));
+  }
+  std::string why = "no address";
+  for (auto* a = found; a != nullptr; a = a->ai_next) {
+    const int fd = ::socket(a->ai_family, a->ai_socktype | SOCK_NONBLOCK | SOCK_CLOEXEC, a->ai_protocol);
+    if (fd < 0) {
+      why = std::strerror(errno);
+      continue;
+    }
+    const int one = 1;
+    ::setsockopt(fd, SOL_SOCKET, SO_REUSEADDR, &one, sizeof one);
+    if (::bind(fd, a->ai_addr, a->ai_addrlen) == 0 && ::listen(fd, 512) == 0) {
+      m.listen_fd = fd;
+      break;
+    }
+    why = std::strerror(errno);
+    ::close(fd);
+  }
+  ::freeaddrinfo(found);
+  if (m.listen_fd < 0) return fmt::format("cannot listen on {}:{}: {}", host, port, why);
+  sockaddr_storage addr{};
+  socklen_t len = sizeof addr;
+  ::getsockname(m.listen_fd, reinterpret_cast<sockaddr*>(&addr), &len);
+  const int bound = addr.ss_family == AF_INET6 ? ntohs(reinterpret_cast<sockaddr_in6*>(&addr)->sin6_port)
+                                               : ntohs(reinterpret_cast<sockaddr_in*>(&addr)->sin_port);
+  m.epoll_fd = ::epoll_create1(EPOLL_CLOEXEC);
+  m.wake_fd = ::eventfd(0, EFD_NONBLOCK | EFD_CLOEXEC);
+  for (int fd : {m.listen_fd, m.wake_fd}) {
+    epoll_event ev{};
+    ev.events = EPOLLIN;
+    ev.data.fd = fd;
+    ::epoll_ctl(m.epoll_fd, EPOLL_CTL_ADD, fd, &ev);
+  }
+  for (int i = 0; i < std::max(1, m.opt.workers); ++i) m.workers.emplace_back([&m] { m.worker(); });
+  return bound;
+}
+
+void HttpServer::serve() {
+  if (impl_->listen_fd < 0) return;
+  impl_->loop();
+}
+
+void HttpServer::stop() {
+  impl_->stopping.store(true);
+  if (impl_->wake_fd >= 0) impl_->wake();
+}
+
+}  // namespace nxtloop::daemon

@@ -1,0 +1,119 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+// The classroom service's HTTP server: one event-loop thread owns every socket (accept, TLS,
+// reading requests, writing responses, keep-alive, event streams, timeouts); a small pool of
+// workers runs the routes (cpp-httplib's router and parser, fed from memory) and never
+// touches a socket. So:
+//   - a long-lived stream (Server-Sent Events) costs the loop a buffer, not a worker: any
+//     number up to max_streams are served by the one loop, the next gets 503 + Retry-After;
+//   - a client that sends slowly or reads slowly holds nothing but its own buffer, and is cut
+//     off after request_timeout_s (408) or write_timeout_s, or when its stream's backlog
+//     passes stream_backlog_bytes;
+//   - control requests (every POST: stop, start, setpoint, gains) go to the workers ahead of
+//     queries (GET), so that a stop is never queued behind the dashboard's polling.
+// Requests are HTTP/1.1 (1.0 answered too), keep-alive, bodies by Content-Length or chunked.
+#pragma once
+
+#include <httplib.h>
+
+#include <atomic>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+#include <string_view>
+#include <utility>
+#include <vector>
+
+#include "protocol/result.hpp"
+
+namespace nxtloop::daemon {
+
+struct HttpServerOptions {
+  int workers = 4;
+  std::size_t max_streams = 256;
+  std::size_t max_connections = 1024;     // past it a new connection gets 503 and is closed
+  double request_timeout_s = 10.0;        // from a request's first byte to its last: else 408
+  double idle_timeout_s = 5.0;            // a kept-alive connection with no request
+  double write_timeout_s = 10.0;          // a reader that takes no byte for this long is cut off
+  std::size_t stream_backlog_bytes = 256 * 1024;  // a stream's unread events, past which it is cut off
+  double stream_tick_s = 0.05;            // how often streams are asked for new events
+  std::size_t max_head_bytes = 8 * 1024;  // request line and headers: else 431
+  std::size_t max_body_bytes = 16 * 1024; // else 413
+  std::string tls_cert_file, tls_key_file;  // both, or neither (plain HTTP)
+};
+
+// A request's line and headers, as the loop read them (before any worker sees the request).
+struct RequestHead {
+  std::string method, target, path;  // path: the target without its query, %XX decoded
+  std::vector<std::pair<std::string, std::string>> headers;  // names in lower case
+  std::string header(std::string_view lower_name) const;
+};
+
+// A long-lived response, polled by the loop every stream_tick_s.
+class EventStream {
+ public:
+  virtual ~EventStream() = default;
+  // Appends what is new since the last call (nothing if nothing); false ends the stream.
+  virtual bool poll(std::string& out) = 0;
+};
+
+// What the service says of a request before it is routed: a stream (status 200 and the
+// stream), an error answered by the loop (status and JSON body), or an ordinary request
+// (status 0) for the router.
+struct StreamOpening {
+  int status = 0;
+  std::string error_body;
+  std::unique_ptr<EventStream> stream;
+};
+
+// cpp-httplib's server used as a router only: routes, parser, response writer. The loop
+// never lets it listen; workers call process_request on a request held in memory.
+class HttpRouter : public httplib::Server {
+ public:
+  using httplib::Server::process_request;
+};
+
+struct HttpCounters {
+  std::atomic<std::uint64_t> connections{0}, streams{0};  // open now
+  std::atomic<std::uint64_t> refused_streams{0}, refused_connections{0};
+  std::atomic<std::uint64_t> timed_out{0}, slow_readers_cut{0};
+  std::atomic<std::uint64_t> control_requests{0}, query_requests{0};
+};
+
+class HttpServer {
+ public:
+  using StreamOpener = std::function<StreamOpening(const RequestHead&)>;
+  HttpServer(HttpRouter& router, HttpServerOptions options, StreamOpener opener);
+  ~HttpServer();
+  HttpServer(const HttpServer&) = delete;
+  HttpServer& operator=(const HttpServer&) = delete;
+
+  // Listens (port 0 picks a free one) and loads the TLS certificate if one is configured.
+  // Returns the port, or what failed.
+  Result<int, std::string> bind(const std::string& host, int port);
+  // Runs the loop in the calling thread until stop().
+  void serve();
+  // From any thread, a signal handler's thread included.
+  void stop();
+
+  const HttpCounters& counters() const { return counters_; }
+  bool tls() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+  HttpCounters counters_;
+};
+
+// What a request's head says of its extent, from the bytes read so far: still incomplete,
+// complete at `length` bytes, or an error the loop answers itself (status 400, 413, 431).
+struct RequestExtent {
+  bool complete = false;
+  std::size_t length = 0;
+  int error_status = 0;
+  std::string error;
+  RequestHead head;
+};
+RequestExtent request_extent(std::string_view bytes, std::size_t max_head, std::size_t max_body);
+
+}  // namespace nxtloop::daemon
