@@ -118,6 +118,8 @@ target_link_libraries(classroom_tests PRIVATE nlohmann_json::nlohmann_json PkgCo
 if(NXTLOOP_BRICK_HELPER)
   target_compile_definitions(classroom_tests PRIVATE NXTLOOP_WITH_HELPER=1)
 endif()
+nxtloop_test(http_server_tests daemon/http_server_test.cpp)
+target_link_libraries(http_server_tests PRIVATE PkgConfig::HTTPLIB)
 
 # The dashboard in headless Chromium.
 nxtloop_test(dashboard_tests daemon/dashboard_chromium_test.cpp)

@@ -6,12 +6,15 @@
 #include "daemon/classroom_config.hpp"
 #include "daemon/classroom_robot.hpp"
 #include "daemon/http_api.hpp"
+#include "daemon/http_server.hpp"
 
 #include <gtest/gtest.h>
 #include <httplib.h>
 
 #include <nlohmann/json.hpp>
 #include <thread>
+
+#include "tests/support/raw_http_client.hpp"
 
 namespace nxtloop::daemon {
 namespace {
@@ -190,6 +193,14 @@ TEST(ClassroomApi, TheTokenIsEnforced) {
   EXPECT_EQ(res->status, 401);
   anonymous.set_bearer_token_auth("s3cre7");
   EXPECT_EQ(anonymous.Get("/metrics")->status, 401);
+  // A stream asks for the token too, before it opens.
+  test_support::RawClient stream{c.port};
+  stream.send("GET /api/robots/r1/telemetry HTTP/1.1\r\nAuthorization: Bearer wrong\r\n\r\n");
+  ASSERT_TRUE(stream.wait_closed());
+  EXPECT_EQ(stream.got.find("HTTP/1.1 401"), 0u) << stream.got;
+  test_support::RawClient good{c.port};
+  good.send("GET /api/robots/r1/telemetry HTTP/1.1\r\nAuthorization: Bearer s3cret\r\n\r\n");
+  EXPECT_NE(good.read_until("data: ").find("data: {"), std::string::npos) << good.got;
   EXPECT_TRUE(constant_time_equal("abc", "abc"));
   EXPECT_FALSE(constant_time_equal("abc", "abd"));
   EXPECT_FALSE(constant_time_equal("abc", "abcd"));
@@ -358,6 +369,74 @@ TEST(ClassroomRobot, RowsAreAsFreshAsTheirWatchersNeed) {
   EXPECT_EQ(robot.wake_interval_now(), ClassroomRobot::kPolledWakeSeconds);
   EXPECT_LT(ClassroomRobot::kStreamWakeSeconds, ClassroomRobot::kPolledWakeSeconds);
   EXPECT_LT(ClassroomRobot::kPolledWakeSeconds, ClassroomRobot::kUnwatchedWakeSeconds);
+}
+
+}  // namespace
+}  // namespace nxtloop::daemon
+
+namespace nxtloop::daemon {
+namespace {
+
+// Issue 16: a teacher's stop gets through with every stream slot taken and the API polled.
+TEST(ClassroomApi, AStopIsAnsweredAndTheMotorsStoppedWithEveryStreamOpen) {
+  Classroom c;
+  ASSERT_TRUE(c.eventually([&] { return c.get("/api/robots/r1")["state"] == "running"; }));
+  std::vector<std::unique_ptr<test_support::RawClient>> streams;
+  for (int i = 0; i < 256; ++i) {
+    streams.push_back(std::make_unique<test_support::RawClient>(c.port));
+    streams.back()->send("GET /api/robots/r1/telemetry HTTP/1.1\r\nHost: x\r\n\r\n");
+  }
+  for (auto& s : streams) ASSERT_NE(s->read_until("data: {").find("data: {"), std::string::npos) << s->got;
+  EXPECT_EQ(c.api->counters().streams.load(), 256u);
+  // The 257th: 503 with Retry-After.
+  test_support::RawClient extra{c.port};
+  extra.send("GET /api/robots/r1/telemetry HTTP/1.1\r\n\r\n");
+  ASSERT_TRUE(extra.wait_closed());
+  EXPECT_EQ(extra.got.find("HTTP/1.1 503"), 0u) << extra.got;
+  EXPECT_NE(extra.got.find("Retry-After:"), std::string::npos);
+  // Polled hard from two other clients while the stop is sent.
+  std::atomic<bool> polling{true};
+  std::atomic<int> polls{0};
+  std::vector<std::thread> pollers;
+  for (int p = 0; p < 2; ++p) {
+    pollers.emplace_back([&] {
+      httplib::Client client{"127.0.0.1", c.port};
+      while (polling) {
+        if (auto res = client.Get("/api/robots"); res && res->status == 200) ++polls;
+      }
+    });
+  }
+  ASSERT_TRUE(c.eventually([&] { return polls > 20; }));
+  std::string body;
+  EXPECT_EQ(c.post("/api/robots/r1/stop", "", &body), 200);
+  const auto answer = json::parse(body, nullptr, false);
+  EXPECT_EQ(answer["state"], "stopped") << body;
+  EXPECT_EQ(answer["motors_stopped"], true) << body;
+  polling = false;
+  for (auto& t : pollers) t.join();
+  // The streams saw the stop.
+  EXPECT_NE(streams.front()->read_until("\"state\":\"stopped\"").find("\"state\":\"stopped\""), std::string::npos);
+}
+
+TEST(ClassroomConfig, StreamLimitAndTlsKeys) {
+  auto cfg = parse_classroom_config("[server]\nmax_streams = 8\ntls_cert_file = \"c.pem\"\ntls_key_file = \"k.pem\"\n"
+                                    "[[robot]]\nname = \"a\"\n",
+                                    "class.toml");
+  ASSERT_TRUE(cfg) << cfg.error();
+  EXPECT_EQ(cfg->server.max_streams, 8u);
+  EXPECT_EQ(cfg->server.tls_cert_file, "c.pem");
+  EXPECT_EQ(parse_error("[server]\nmax_streams = 0\n[[robot]]\nname = \"a\"\n").rfind("class.toml:2: max_streams must be in", 0), 0u);
+  EXPECT_EQ(parse_error("[server]\nmax_streams = 2.5\n[[robot]]\nname = \"a\"\n"), "class.toml:2: max_streams must be a whole number");
+  EXPECT_EQ(parse_error("[server]\ntls_cert_file = \"c.pem\"\n[[robot]]\nname = \"a\"\n"),
+            "class.toml:2: TLS needs both tls_cert_file and tls_key_file");
+  ServerSettings s;
+  s.host = "0.0.0.0";
+  s.token = "t";
+  EXPECT_NE(plain_http_warning(s).find("without TLS"), std::string::npos);
+  s.tls_cert_file = "c.pem";
+  EXPECT_EQ(plain_http_warning(s), "");
+  s = ServerSettings{};
+  EXPECT_EQ(plain_http_warning(s), "");  // loopback
 }
 
 }  // namespace

@@ -1,0 +1,328 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+// The classroom service's HTTP server on loopback: request framing, keep-alive, streams
+// that hold no worker (up to the limit, then 503), control requests ahead of queries, slow
+// senders and slow readers cut off, TLS. Nothing here asserts a wall-clock time: waits are
+// for events, bounded only so that a broken server fails the test instead of hanging it.
+#include "daemon/http_server.hpp"
+#include "tests/support/raw_http_client.hpp"
+
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <poll.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <chrono>
+#include <condition_variable>
+#include <cstdlib>
+#include <filesystem>
+#include <mutex>
+#include <thread>
+
+namespace nxtloop::daemon {
+namespace {
+
+using namespace std::chrono_literals;
+using test_support::RawClient;
+
+TEST(RequestExtent, ContentLengthChunkedAndLimits) {
+  auto x = request_extent("GET /a HTTP/1.1\r\nHost: h\r\n\r\n", 8192, 16384);
+  EXPECT_TRUE(x.complete);
+  EXPECT_EQ(x.length, 28u);
+  EXPECT_EQ(x.head.method, "GET");
+  EXPECT_EQ(x.head.header("host"), "h");
+
+  x = request_extent("POST /b%2Fc?q=1 HTTP/1.1\r\nContent-Length: 5\r\n\r\nab", 8192, 16384);
+  EXPECT_FALSE(x.complete);
+  EXPECT_EQ(x.head.path, "/b/c");
+  x = request_extent("POST /b HTTP/1.1\r\ncontent-length: 5\r\n\r\nabcdeGET", 8192, 16384);
+  EXPECT_TRUE(x.complete);
+  EXPECT_EQ(x.length, 44u);  // the next request's bytes are not this one's
+
+  const std::string chunked = "POST /c HTTP/1.1\r\nTransfer-Encoding: chunked\r\n\r\n3\r\nabc\r\n0\r\n\r\n";
+  x = request_extent(chunked, 8192, 16384);
+  EXPECT_TRUE(x.complete);
+  EXPECT_EQ(x.length, chunked.size());
+  EXPECT_FALSE(request_extent(chunked.substr(0, chunked.size() - 2), 8192, 16384).complete);
+
+  EXPECT_EQ(request_extent("POST / HTTP/1.1\r\nContent-Length: 20000\r\n\r\n", 8192, 16384).error_status, 413);
+  EXPECT_EQ(request_extent("GET / HTTP/1.1\r\nX: " + std::string(9000, 'a'), 8192, 16384).error_status, 431);
+  EXPECT_EQ(request_extent("POST / HTTP/1.1\r\nContent-Length: 1\r\nTransfer-Encoding: chunked\r\n\r\n", 8192, 16384)
+                .error_status,
+            400);
+  EXPECT_EQ(request_extent("POST / HTTP/1.1\r\nContent-Length: 1\r\nContent-Length: 2\r\n\r\n", 8192, 16384).error_status,
+            400);
+  EXPECT_EQ(request_extent("POST / HTTP/1.1\r\nContent-Length: -1\r\n\r\n", 8192, 16384).error_status, 400);
+  EXPECT_EQ(request_extent("NONSENSE\r\n\r\n", 8192, 16384).error_status, 400);
+  EXPECT_EQ(request_extent("POST / HTTP/1.1\r\nTransfer-Encoding: chunked\r\n\r\nzz\r\n", 8192, 16384).error_status, 400);
+}
+
+// An event stream of `chunk` bytes per poll (a firehose, to fill a slow reader's buffers),
+// counting how many exist.
+std::atomic<int> live_streams{0};
+class TestStream final : public EventStream {
+ public:
+  explicit TestStream(std::size_t chunk) : chunk_(chunk) { ++live_streams; }
+  ~TestStream() override { --live_streams; }
+  bool poll(std::string& out) override {
+    out += "data: " + std::string(chunk_, 'x') + "\n\n";
+    return true;
+  }
+
+ private:
+  std::size_t chunk_;
+};
+
+struct Served {
+  explicit Served(HttpServerOptions o, std::size_t chunk = 10) {
+    router.Get("/hello", [](const httplib::Request&, httplib::Response& res) { res.set_content("hi", "text/plain"); });
+    router.Post("/echo", [](const httplib::Request& req, httplib::Response& res) { res.set_content(req.body, "text/plain"); });
+    server = std::make_unique<HttpServer>(router, std::move(o), [chunk](const RequestHead& h) {
+      StreamOpening s;
+      if (h.path == "/stream") {
+        s.status = 200;
+        s.stream = std::make_unique<TestStream>(chunk);
+      } else if (h.path == "/forbidden-stream") {
+        s.status = 401;
+        s.error_body = "{\"error\": \"no\"}\n";
+      }
+      return s;
+    });
+    auto bound = server->bind("127.0.0.1", 0);
+    EXPECT_TRUE(bound) << bound.error();
+    port = bound ? *bound : -1;
+    thread = std::thread{[this] { server->serve(); }};
+  }
+  ~Served() {
+    server->stop();
+    thread.join();
+  }
+  template <class Pred>
+  static bool eventually(Pred p, std::chrono::milliseconds bound = 20s) {
+    const auto end = std::chrono::steady_clock::now() + bound;
+    while (std::chrono::steady_clock::now() < end) {
+      if (p()) return true;
+      std::this_thread::sleep_for(10ms);
+    }
+    return p();
+  }
+  HttpRouter router;
+  std::unique_ptr<HttpServer> server;
+  int port = -1;
+  std::thread thread;
+};
+
+TEST(HttpServer, KeepAlivePipeliningAndChunkedBodies) {
+  Served s{HttpServerOptions{}};
+  RawClient c{s.port};
+  ASSERT_TRUE(c.connected);
+  // Two requests in one write, the second with a chunked body: two answers, in order.
+  c.send("GET /hello HTTP/1.1\r\nHost: x\r\n\r\n"
+         "POST /echo HTTP/1.1\r\nHost: x\r\nTransfer-Encoding: chunked\r\n\r\n5\r\nhello\r\n0\r\n\r\n");
+  const auto got = c.read_until("hello");
+  EXPECT_EQ(got.find("HTTP/1.1 200 OK"), 0u) << got;
+  EXPECT_NE(got.find("\r\n\r\nhi"), std::string::npos) << got;
+  EXPECT_GT(got.find("hello"), got.find("\r\n\r\nhi")) << got;
+  // The connection is still open for a third.
+  c.got.clear();
+  c.send("GET /hello HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n");
+  EXPECT_TRUE(c.wait_closed());
+  EXPECT_NE(c.got.find("\r\n\r\nhi"), std::string::npos) << c.got;
+
+  httplib::Client client{"127.0.0.1", s.port};
+  for (int i = 0; i < 20; ++i) {
+    auto res = client.Get("/hello");
+    ASSERT_TRUE(res);
+    EXPECT_EQ(res->body, "hi");
+  }
+  auto missing = client.Get("/nowhere");
+  ASSERT_TRUE(missing);
+  EXPECT_EQ(missing->status, 404);
+}
+
+TEST(HttpServer, StreamsHoldNoWorkerUpToTheLimitThen503) {
+  HttpServerOptions o;
+  o.workers = 1;  // one worker: a stream that held it would block every request
+  o.max_streams = 40;
+  Served s{o};
+  std::vector<std::unique_ptr<RawClient>> streams;
+  for (std::size_t i = 0; i < o.max_streams; ++i) {
+    streams.push_back(std::make_unique<RawClient>(s.port));
+    streams.back()->send("GET /stream HTTP/1.1\r\nHost: x\r\n\r\n");
+  }
+  for (auto& c : streams) {
+    const auto got = c->read_until("data: ");
+    ASSERT_EQ(got.find("HTTP/1.1 200 OK\r\nContent-Type: text/event-stream"), 0u) << got;
+  }
+  EXPECT_EQ(s.server->counters().streams.load(), o.max_streams);
+  // Every request is still answered, by the one worker.
+  httplib::Client client{"127.0.0.1", s.port};
+  client.set_read_timeout(20, 0);
+  for (int i = 0; i < 10; ++i) {
+    auto res = client.Get("/hello");
+    ASSERT_TRUE(res);
+    EXPECT_EQ(res->status, 200);
+  }
+  // One more stream: 503 with Retry-After and a JSON error, then closed.
+  RawClient extra{s.port};
+  extra.send("GET /stream HTTP/1.1\r\nHost: x\r\n\r\n");
+  ASSERT_TRUE(extra.wait_closed());
+  EXPECT_EQ(extra.got.find("HTTP/1.1 503"), 0u) << extra.got;
+  EXPECT_NE(extra.got.find("Retry-After: 5"), std::string::npos);
+  EXPECT_NE(extra.got.find("\"error\""), std::string::npos);
+  EXPECT_EQ(s.server->counters().refused_streams.load(), 1u);
+  // An error before the stream opens is answered by the loop.
+  RawClient refused{s.port};
+  refused.send("GET /forbidden-stream HTTP/1.1\r\n\r\n");
+  ASSERT_TRUE(refused.wait_closed());
+  EXPECT_EQ(refused.got.find("HTTP/1.1 401"), 0u) << refused.got;
+  // Hanging up ends a stream: its slot is free again.
+  streams.pop_back();
+  ASSERT_TRUE(Served::eventually([&] { return s.server->counters().streams.load() == o.max_streams - 1; }));
+  RawClient again{s.port};
+  again.send("GET /stream HTTP/1.1\r\nHost: x\r\n\r\n");
+  EXPECT_NE(again.read_until("data: ").find("200 OK"), std::string::npos);
+}
+
+TEST(HttpServer, ControlRequestsAreServedBeforeQueuedQueries) {
+  HttpServerOptions o;
+  o.workers = 1;
+  Served s{o};
+  std::mutex m;
+  std::condition_variable cv;
+  bool release = false;
+  std::vector<std::string> order;
+  s.router.Get("/slow", [&](const httplib::Request&, httplib::Response& res) {
+    std::unique_lock lock{m};
+    cv.wait(lock, [&] { return release; });
+    order.push_back("slow");
+    res.set_content("slow", "text/plain");
+  });
+  s.router.Get("/query", [&](const httplib::Request&, httplib::Response& res) {
+    std::lock_guard lock{m};
+    order.push_back("query");
+    res.set_content("q", "text/plain");
+  });
+  s.router.Post("/stop", [&](const httplib::Request&, httplib::Response& res) {
+    std::lock_guard lock{m};
+    order.push_back("stop");
+    res.set_content("stopped", "text/plain");
+  });
+  RawClient slow{s.port};
+  slow.send("GET /slow HTTP/1.1\r\n\r\n");
+  ASSERT_TRUE(Served::eventually([&] { return s.server->counters().query_requests.load() == 1; }));
+  std::vector<std::unique_ptr<RawClient>> queries;
+  for (int i = 0; i < 5; ++i) {
+    queries.push_back(std::make_unique<RawClient>(s.port));
+    queries.back()->send("GET /query HTTP/1.1\r\n\r\n");
+  }
+  ASSERT_TRUE(Served::eventually([&] { return s.server->counters().query_requests.load() == 6; }));
+  RawClient stop{s.port};
+  stop.send("POST /stop HTTP/1.1\r\nContent-Length: 0\r\n\r\n");
+  ASSERT_TRUE(Served::eventually([&] { return s.server->counters().control_requests.load() == 1; }));
+  {
+    std::lock_guard lock{m};
+    release = true;
+  }
+  cv.notify_all();
+  EXPECT_NE(stop.read_until("stopped").find("stopped"), std::string::npos);
+  for (auto& q : queries) q->read_until("\r\n\r\nq");
+  std::lock_guard lock{m};
+  ASSERT_EQ(order.size(), 7u);
+  EXPECT_EQ(order[0], "slow");
+  EXPECT_EQ(order[1], "stop");  // ahead of the five queries that came before it
+}
+
+TEST(HttpServer, SlowSendersGet408AndSlowReadersAreCutOff) {
+  HttpServerOptions o;
+  o.request_timeout_s = 0.3;
+  o.write_timeout_s = 0.5;
+  o.stream_backlog_bytes = 1 << 20;
+  Served s{o, /*chunk=*/64 * 1024};
+  RawClient slow{s.port};
+  slow.send("GET /hello HTTP/1.1\r\nHost: x\r\n");  // and never the empty line
+  ASSERT_TRUE(slow.wait_closed());
+  EXPECT_EQ(slow.got.find("HTTP/1.1 408"), 0u) << slow.got;
+  EXPECT_EQ(s.server->counters().timed_out.load(), 1u);
+
+  // A stream whose client reads nothing: the kernel's buffers fill, then the server's
+  // backlog, then it is cut off; the stream is gone and the server serves on.
+  RawClient stuck{s.port};
+  const int small = 4096;
+  ::setsockopt(stuck.fd, SOL_SOCKET, SO_RCVBUF, &small, sizeof small);
+  stuck.send("GET /stream HTTP/1.1\r\n\r\n");
+  ASSERT_TRUE(Served::eventually([&] { return s.server->counters().slow_readers_cut.load() == 1; }, 60s));
+  ASSERT_TRUE(Served::eventually([&] { return live_streams.load() == 0; }));
+  httplib::Client client{"127.0.0.1", s.port};
+  auto res = client.Get("/hello");
+  ASSERT_TRUE(res);
+  EXPECT_EQ(res->body, "hi");
+}
+
+TEST(HttpServer, TooManyConnectionsGet503) {
+  HttpServerOptions o;
+  o.max_connections = 4;
+  Served s{o};
+  std::vector<std::unique_ptr<RawClient>> held;
+  for (int i = 0; i < 4; ++i) held.push_back(std::make_unique<RawClient>(s.port));
+  ASSERT_TRUE(Served::eventually([&] { return s.server->counters().connections.load() == 4; }));
+  RawClient fifth{s.port};
+  ASSERT_TRUE(fifth.wait_closed());
+  EXPECT_EQ(fifth.got.find("HTTP/1.1 503"), 0u) << fifth.got;
+  held.clear();
+  ASSERT_TRUE(Served::eventually([&] { return s.server->counters().connections.load() == 0; }));
+}
+
+TEST(HttpServer, ServesHttpsWithTheConfiguredCertificate) {
+  const auto dir = std::filesystem::temp_directory_path() / ("nxtloop-tls-" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  const auto cert = (dir / "cert.pem").string(), key = (dir / "key.pem").string();
+  // The README's command for a self-signed certificate.
+  const auto cmd = "openssl req -x509 -newkey ec -pkeyopt ec_paramgen_curve:prime256v1 -nodes -days 1 -subj /CN=localhost "
+                   "-addext subjectAltName=IP:127.0.0.1 -keyout " + key + " -out " + cert + " 2>/dev/null";
+  ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
+  HttpServerOptions o;
+  o.tls_cert_file = cert;
+  o.tls_key_file = key;
+  {
+    Served s{o};
+    ASSERT_TRUE(s.server->tls());
+    httplib::SSLClient client{"127.0.0.1", s.port};
+    client.set_ca_cert_path(cert.c_str());
+    client.enable_server_certificate_verification(true);
+    for (int i = 0; i < 3; ++i) {
+      auto res = client.Post("/echo", std::string(5000, 'e'), "text/plain");
+      ASSERT_TRUE(res) << httplib::to_string(res.error());
+      EXPECT_EQ(res->body, std::string(5000, 'e'));
+    }
+    // A plain-HTTP client gets nothing useful and the server goes on.
+    RawClient plain{s.port};
+    plain.send("GET /hello HTTP/1.1\r\n\r\n");
+    EXPECT_TRUE(plain.wait_closed());
+    auto res = client.Get("/hello");
+    ASSERT_TRUE(res);
+    EXPECT_EQ(res->body, "hi");
+    // A stream over TLS.
+    std::string events;
+    client.Get("/stream", [&](const char* d, std::size_t n) {
+      events.append(d, n);
+      return events.find("data: ") == std::string::npos;
+    });
+    EXPECT_NE(events.find("data: "), std::string::npos);
+  }
+  // A key that is not the certificate's is refused at bind, with both names.
+  HttpServerOptions bad = o;
+  bad.tls_key_file = cert;
+  HttpRouter router;
+  HttpServer server{router, bad, {}};
+  auto bound = server.bind("127.0.0.1", 0);
+  ASSERT_FALSE(bound);
+  EXPECT_NE(bound.error().find("TLS key"), std::string::npos) << bound.error();
+  std::filesystem::remove_all(dir);
+}
+
+}  // namespace
+}  // namespace nxtloop::daemon
