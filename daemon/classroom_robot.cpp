@@ -109,7 +109,7 @@ ClassroomRobot::Snapshot ClassroomRobot::snapshot() const {
                            : settings_.experiment == RobotExperiment::Orientation ? "orientation"
                                                                                   : "path";
   return {settings_.name, settings_.brick, experiment, state_, settings_, latest_, last_error_, csv_, motors_stopped_,
-          mode_note_};
+          mode_note_, csv_error_};
 }
 
 double ClassroomRobot::wake_interval_now() const {
@@ -176,9 +176,12 @@ void ClassroomRobot::run() {
         s = settings_;
         state_ = RobotState::Running;
         motors_stopped_ = false;
-        std::filesystem::create_directories(log_dir_);
+        std::error_code ec;  // a log_dir that cannot be made: the writer says so, and tries again
+        std::filesystem::create_directories(log_dir_, ec);
         csv_ = fmt::format("{}/{}-{:%Y%m%dT%H%M%S}.csv", log_dir_, s.name, fmt::localtime(std::time(nullptr)));
         stop_run_ = 0;
+        csv_error_.clear();
+        metrics_.csv_ok = true;
       }
       changed_.notify_all();
       auto writer = TelemetryWriter::open(csv_, [this](const TelemetryRow& row) {
@@ -195,7 +198,15 @@ void ClassroomRobot::run() {
         latest_ = row;
         ++sequence_;
         changed_.notify_all();
-      }, /*keep_rows=*/false, [this] { return wake_interval_now(); });
+      }, /*keep_rows=*/false, [this] { return wake_interval_now(); }, [this](bool ok, const std::string& message) {
+        // The CSV stopped (full disk, log_dir gone) or resumed: control goes on either way.
+        if (!ok) ++metrics_.csv_errors;
+        metrics_.csv_ok = ok;
+        std::lock_guard lock{mutex_};
+        csv_error_ = ok ? std::string{} : message;
+        last_error_ = ok ? "telemetry: " + message : "telemetry stopped: " + message;
+        logging::get("daemon.robot")->warn("{}: {}", settings_.name, last_error_);
+      });
       if (!writer) {
         std::lock_guard lock{mutex_};
         state_ = RobotState::Faulted;
@@ -216,6 +227,7 @@ void ClassroomRobot::run() {
         if (!e.rate_warning().empty()) last_error_ = "warning: " + e.rate_warning();
       });
       (*writer)->finish();
+      metrics_.csv_rows_lost += (*writer)->csv_counters().rows_lost;
       std::lock_guard lock{mutex_};
       motors_stopped_ = report.motors_stopped;
       if (report.signal == SIGUSR1) continue;  // new settings: run again at once

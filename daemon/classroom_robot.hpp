@@ -47,6 +47,10 @@ struct RobotMetrics {
     return b;
   }
   std::atomic<double> lateness_sum_ms{0.0};
+  // The telemetry file: times it stopped (full disk, log_dir gone), rows it never got,
+  // and whether it is being written now.
+  std::atomic<std::uint64_t> csv_errors{0}, csv_rows_lost{0};
+  std::atomic<bool> csv_ok{true};
 };
 
 class ClassroomRobot {
@@ -83,6 +87,7 @@ class ClassroomRobot {
     std::string csv;
     bool motors_stopped = false;  // the last run's stop was confirmed by the brick
     std::string mode_note;        // the mode the last run used, and why
+    std::string csv_error;        // why the run's CSV is not being written now; empty when it is
   };
   Snapshot snapshot() const;
   const std::string& name() const { return settings_.name; }
@@ -90,8 +95,8 @@ class ClassroomRobot {
 
   // How fresh the robot's rows are in the API follows who watches: while a telemetry stream
   // is open, 20 rows a second reach it; while the robot was polled (GET /api/robots, the
-  // dashboard's five times a second) in the last kPolledForSeconds, five; otherwise one
-  // (/metrics and the latest row are then up to a second old). Each refresh is a wake-up of
+  // dashboard's five times a second) in the last kPolledForSeconds, five; otherwise two
+  // (/metrics and the latest row are then up to half a second old). Each refresh is a wake-up of
   // the robot's telemetry writer, two context switches: most of what an unwatched robot
   // would otherwise cost the host beyond its cycles (bench/README.md).
   void add_viewer() { viewers_.fetch_add(1, std::memory_order_relaxed); }
@@ -101,7 +106,9 @@ class ClassroomRobot {
   }
   static constexpr double kStreamWakeSeconds = 0.05;
   static constexpr double kPolledWakeSeconds = 0.2;
-  static constexpr double kUnwatchedWakeSeconds = TelemetryWriter::kIdleWakeSeconds;
+  // Unwatched: twice a second, which is also how much of its CSV a robot can lose when the
+  // daemon is killed outright (the writer hands each batch to the kernel).
+  static constexpr double kUnwatchedWakeSeconds = 0.5;
   static constexpr double kPolledForSeconds = 2.0;
   // The writer's interval for who watches now (its wake policy: asked after each batch).
   double wake_interval_now() const;
@@ -126,6 +133,7 @@ class ClassroomRobot {
   std::string csv_;
   bool motors_stopped_ = false;
   std::string mode_note_;
+  std::string csv_error_;
   bool want_run_ = false;
   bool shutting_down_ = false;
   std::atomic<int> stop_run_{0};

@@ -64,7 +64,9 @@ json robot_json(const ClassroomRobot::Snapshot& s) {
           {"mode_note", s.mode_note},
           {"telemetry", s.latest ? telemetry_json(*s.latest, s.state) : json(nullptr)},
           {"last_error", s.last_error},
-          {"csv", s.csv}};
+          {"csv", s.csv},
+          {"csv_ok", s.csv_error.empty()},
+          {"csv_error", s.csv_error}};
 }
 
 void error(httplib::Response& res, int status, const std::string& message) {
@@ -312,6 +314,12 @@ HttpApi::HttpApi(const ServerSettings& settings, std::vector<std::unique_ptr<Cla
     for (auto& r : robots_) out += fmt::format("nxtloop_link_errors_total{{robot=\"{}\"}} {}\n", r->name(), r->metrics().link_errors.load());
     family("reconnects_total", "counter", "Links opened again after being lost.");
     for (auto& r : robots_) out += fmt::format("nxtloop_reconnects_total{{robot=\"{}\"}} {}\n", r->name(), r->metrics().reconnects.load());
+    family("csv_errors_total", "counter", "Times the telemetry CSV stopped being written (full disk, log_dir gone).");
+    for (auto& r : robots_) out += fmt::format("nxtloop_csv_errors_total{{robot=\"{}\"}} {}\n", r->name(), r->metrics().csv_errors.load());
+    family("csv_rows_lost_total", "counter", "Telemetry rows that never reached the CSV.");
+    for (auto& r : robots_) out += fmt::format("nxtloop_csv_rows_lost_total{{robot=\"{}\"}} {}\n", r->name(), r->metrics().csv_rows_lost.load());
+    family("csv_ok", "gauge", "1 while the telemetry CSV is being written, 0 while it is stopped.");
+    for (auto& r : robots_) out += fmt::format("nxtloop_csv_ok{{robot=\"{}\"}} {}\n", r->name(), r->metrics().csv_ok.load() ? 1 : 0);
     family("cycle_lateness_ms", "histogram", "How late cycles started, in milliseconds.");
     for (auto& r : robots_) {
       std::uint64_t cumulative = 0;

@@ -10,6 +10,7 @@
 #include "daemon/classroom_config.hpp"
 #include "daemon/classroom_robot.hpp"
 #include "daemon/http_api.hpp"
+#include "daemon/telemetry.hpp"
 #include "protocol/logging.hpp"
 
 int main(int argc, char** argv) {
@@ -60,6 +61,8 @@ int main(int argc, char** argv) {
   pthread_sigmask(SIG_BLOCK, &signals, nullptr);
   ::signal(SIGPIPE, SIG_IGN);
 
+  // Files a killed daemon left with a torn last row are mended before any new run.
+  for (const auto& line : daemon::repair_torn_files(config->server.log_dir)) fmt::print(stderr, "nxtloopd: {}\n", line);
   std::vector<std::unique_ptr<daemon::ClassroomRobot>> robots;
   for (const auto& r : config->robots) robots.push_back(std::make_unique<daemon::ClassroomRobot>(r, config->server.log_dir));
   daemon::HttpApi api{config->server, robots};

@@ -3,13 +3,17 @@
 
 #include <fmt/format.h>
 
+#include <fcntl.h>
 #include <linux/futex.h>
 #include <sys/resource.h>
+#include <sys/stat.h>
 #include <sys/syscall.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cstring>
+#include <filesystem>
 
 namespace nxtloop::daemon {
 
@@ -52,19 +56,86 @@ bool TelemetryRing::try_pop(TelemetryRow& row) noexcept {
 
 Result<std::unique_ptr<TelemetryWriter>, std::string> TelemetryWriter::open(const std::string& csv_path,
                                                                              Progress progress, bool keep_rows,
-                                                                             WakePolicy wake_policy) {
+                                                                             WakePolicy wake_policy, CsvStatus on_csv) {
   std::unique_ptr<TelemetryWriter> w{new TelemetryWriter};
   w->keep_rows_ = keep_rows;
+  w->csv_path_ = csv_path;
+  w->on_csv_ = std::move(on_csv);
   if (!csv_path.empty()) {
-    w->csv_ = std::fopen(csv_path.c_str(), "w");
-    if (w->csv_ == nullptr) return fmt::format("cannot write {}: {}", csv_path, std::strerror(errno));
-    std::fprintf(w->csv_, "%s\n", kTelemetryHeader);
+    if (const auto why = w->open_csv(); !why.empty()) {
+      if (!w->on_csv_) return why;
+      w->csv_failed(why);
+    }
   }
   w->progress_ = std::move(progress);
   w->wake_policy_ = std::move(wake_policy);
   if (keep_rows) w->rows_.reserve(1 << 16);
   w->thread_ = std::thread{[p = w.get()] { p->run(); }};
   return w;
+}
+
+std::string TelemetryWriter::open_csv() {
+  if (on_csv_) {
+    // The service's log_dir may come (back) later: made here, each try.
+    std::error_code ec;
+    const auto dir = std::filesystem::path{csv_path_}.parent_path();
+    if (!dir.empty()) std::filesystem::create_directories(dir, ec);
+  }
+  fd_ = ::open(csv_path_.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (fd_ < 0) return fmt::format("cannot write {}: {}", csv_path_, std::strerror(errno));
+  header_written_ = false;
+  committed_ = 0;
+  return write_pending();  // the header at least
+}
+
+void TelemetryWriter::csv_failed(const std::string& why) {
+  write_errors_.fetch_add(1, std::memory_order_relaxed);
+  retry_at_ = std::chrono::steady_clock::now() + std::chrono::seconds{1};
+  if (csv_ok_ && on_csv_) on_csv_(false, why);
+  csv_ok_ = false;
+}
+
+// Hands the pending rows to the kernel, whole rows only, at the end of what is whole.
+// Returns what failed, or nothing.
+std::string TelemetryWriter::write_pending() {
+  const auto put = [&](const char* data, std::size_t size, std::size_t& done) -> int {
+    done = 0;
+    while (done < size) {
+      const auto n = ::pwrite(fd_, data + done, size - done, static_cast<off_t>(committed_ + done));
+      if (n < 0 && errno == EINTR) continue;
+      if (n <= 0) return n < 0 ? errno : ENOSPC;
+      done += static_cast<std::size_t>(n);
+    }
+    return 0;
+  };
+  std::size_t done = 0;
+  if (!header_written_) {
+    const std::string header = std::string{kTelemetryHeader} + "\n";
+    if (const int e = put(header.data(), header.size(), done); e != 0) {
+      if (::ftruncate(fd_, 0) != 0) {}
+      return fmt::format("cannot write {}: {}", csv_path_, std::strerror(e));
+    }
+    committed_ = header.size();
+    header_written_ = true;
+  }
+  if (pending_.empty()) return {};
+  const int e = put(pending_.data(), pending_.size(), done);
+  // What reached the file in whole rows stays; a torn row is cut off.
+  std::size_t whole = done;
+  if (done < pending_.size()) {
+    const auto nl = done == 0 ? std::string::npos : pending_.rfind('\n', done - 1);
+    whole = nl == std::string::npos ? 0 : nl + 1;
+  }
+  const auto rows = static_cast<std::uint64_t>(std::count(pending_.begin(), pending_.begin() + static_cast<long>(whole), '\n'));
+  committed_ += whole;
+  pending_.erase(0, whole);
+  pending_rows_ -= rows;
+  rows_written_.fetch_add(rows, std::memory_order_relaxed);
+  if (e != 0) {
+    if (::ftruncate(fd_, static_cast<off_t>(committed_)) != 0) {}
+    return fmt::format("cannot write {}: {}", csv_path_, std::strerror(e));
+  }
+  return {};
 }
 
 TelemetryWriter::~TelemetryWriter() { finish(); }
@@ -99,13 +170,24 @@ void TelemetryWriter::push(const TelemetryRow& row) noexcept {
   }
 }
 
+// After each batch: the rows to the file, or (while the file fails) another try once a second.
+void TelemetryWriter::flush_csv(bool last) {
+  if (csv_path_.empty()) return;
+  if (!csv_ok_ && !last && std::chrono::steady_clock::now() < retry_at_) return;
+  const auto why = fd_ < 0 ? open_csv() : write_pending();
+  if (!why.empty()) return csv_failed(why);
+  if (!csv_ok_) {
+    csv_ok_ = true;
+    if (on_csv_) on_csv_(true, fmt::format("writing {} again", csv_path_));
+  }
+}
+
 void TelemetryWriter::run() {
   // Background work: where the writers and the control cycles want the same core (hundreds
   // of robots in one service), the cycles go first. Raising one's own nice value needs no
   // privilege; it is this thread's only (Linux: a thread's nice value is its own).
   ::setpriority(PRIO_PROCESS, static_cast<id_t>(::gettid()), 10);
   TelemetryRow row;
-  std::size_t since_flush = 0;
   for (;;) {
     // Read the word before draining: a wake-up that comes while draining is not lost.
     const auto seen = wake_.load(std::memory_order_acquire);
@@ -114,17 +196,18 @@ void TelemetryWriter::run() {
     while (ring_.try_pop(row)) {
       any = true;
       if (keep_rows_) rows_.push_back(row);
-      if (csv_) {
-        const auto line = format_row(row);
-        std::fwrite(line.data(), 1, line.size(), csv_);
-        std::fputc('\n', csv_);
-        if (++since_flush >= 256) {
-          std::fflush(csv_);
-          since_flush = 0;
+      if (!csv_path_.empty()) {
+        if (pending_.size() < kMaxPendingBytes) {
+          pending_ += format_row(row);
+          pending_ += '\n';
+          ++pending_rows_;
+        } else {
+          rows_lost_.fetch_add(1, std::memory_order_relaxed);
         }
       }
       if (progress_) progress_(row);
     }
+    if (any || last) flush_csv(last);
     if (any) wakeups_.fetch_add(1, std::memory_order_relaxed);
     if (any && wake_policy_) set_wake_interval(wake_policy_());
     if (last) break;
@@ -142,13 +225,62 @@ const std::vector<TelemetryRow>& TelemetryWriter::finish() {
     wake_.fetch_add(1, std::memory_order_seq_cst);
     futex_wake(wake_);
     if (thread_.joinable()) thread_.join();
-    if (csv_) {
-      std::fflush(csv_);
-      std::fclose(csv_);
-      csv_ = nullptr;
+    if (fd_ >= 0) {
+      ::fdatasync(fd_);
+      ::close(fd_);
+      fd_ = -1;
     }
+    // Rows that never reached the file are lost now.
+    rows_lost_.fetch_add(pending_rows_, std::memory_order_relaxed);
+    pending_rows_ = 0;
   }
   return rows_;
+}
+
+
+Result<std::size_t, std::string> repair_torn_tail(const std::string& csv_path) {
+  const int fd = ::open(csv_path.c_str(), O_RDWR | O_CLOEXEC);
+  if (fd < 0) return fmt::format("cannot open {}: {}", csv_path, std::strerror(errno));
+  struct stat st{};
+  ::fstat(fd, &st);
+  const auto size = static_cast<std::size_t>(st.st_size);
+  // Back from the end to the last newline, a block at a time.
+  std::size_t end = size;
+  char block[4096];
+  while (end > 0) {
+    const std::size_t from = end > sizeof block ? end - sizeof block : 0;
+    const auto n = ::pread(fd, block, end - from, static_cast<off_t>(from));
+    if (n <= 0) break;
+    const auto* nl = static_cast<const char*>(::memrchr(block, '\n', static_cast<std::size_t>(n)));
+    if (nl != nullptr) {
+      end = from + static_cast<std::size_t>(nl - block) + 1;
+      break;
+    }
+    end = from;
+  }
+  std::size_t cut = size - end;
+  if (cut > 0 && ::ftruncate(fd, static_cast<off_t>(end)) != 0) {
+    const std::string why = std::strerror(errno);
+    ::close(fd);
+    return fmt::format("cannot mend {}: {}", csv_path, why);
+  }
+  ::close(fd);
+  return cut;
+}
+
+std::vector<std::string> repair_torn_files(const std::string& dir) {
+  std::vector<std::string> lines;
+  std::error_code ec;
+  for (const auto& e : std::filesystem::directory_iterator{dir, ec}) {
+    if (!e.is_regular_file(ec) || e.path().extension() != ".csv") continue;
+    auto cut = repair_torn_tail(e.path().string());
+    if (!cut) {
+      lines.push_back(cut.error());
+    } else if (*cut > 0) {
+      lines.push_back(fmt::format("{}: cut a torn last row ({} bytes)", e.path().string(), *cut));
+    }
+  }
+  return lines;
 }
 
 }  // namespace nxtloop::daemon

@@ -2,11 +2,20 @@
 // What each control cycle leaves behind, and the way it leaves: the cycle pushes a fixed-size
 // row into a single-producer single-consumer ring (no heap, no lock, no I/O); a writer
 // thread drains it into the CSV file and a live progress line, and keeps the rows for the
-// summary. Rows reach the disk however the run ends, as long as the process lives.
+// summary.
+//
+// The CSV's durability: each batch the writer drains (at least once per second of the rows'
+// time) is handed to the kernel in whole rows, so a process killed outright (SIGKILL) loses
+// at most the rows of the last second; the file is synced (fdatasync) and closed when the
+// run ends. A write that fails or falls short is cut back to the last whole row
+// (ftruncate): no torn row is left by a failed write. The kernel itself may cut a write
+// that a SIGKILL interrupts at a page boundary; repair_torn_tail() mends such a file, and
+// nxtloopd runs it over its log_dir at start.
 #pragma once
 
 #include <array>
 #include <atomic>
+#include <chrono>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
@@ -96,8 +105,24 @@ class TelemetryWriter {
   // wake_policy, if given, is asked after each batch for the next wake_interval() (who
   // watches the rows decides how fresh they must be: the classroom service).
   using WakePolicy = std::function<double()>;
+  // on_csv, if given, makes the CSV best effort (the classroom service: control does not
+  // stop for a disk): a file that cannot be opened or written does not fail the run; the
+  // writer keeps the rows it could not write (up to kMaxPendingBytes, then counts the rest
+  // as lost), tries again at most once a second, and calls on_csv(ok, message) from its
+  // thread each time the file stops or resumes. Without it, a file that cannot be opened
+  // fails open() (nxtloop run: before any motor moves).
+  using CsvStatus = std::function<void(bool ok, const std::string& message)>;
   static Result<std::unique_ptr<TelemetryWriter>, std::string> open(const std::string& csv_path, Progress progress,
-                                                                     bool keep_rows = true, WakePolicy wake_policy = {});
+                                                                     bool keep_rows = true, WakePolicy wake_policy = {},
+                                                                     CsvStatus on_csv = {});
+  static constexpr std::size_t kMaxPendingBytes = 4u << 20;  // about 20 000 rows
+  struct CsvCounters {
+    std::uint64_t rows_written = 0, rows_lost = 0, write_errors = 0;
+  };
+  CsvCounters csv_counters() const noexcept {
+    return {rows_written_.load(std::memory_order_relaxed), rows_lost_.load(std::memory_order_relaxed),
+            write_errors_.load(std::memory_order_relaxed)};
+  }
   ~TelemetryWriter();
 
   // From the control cycle: never blocks unless the writer is a full ring behind, and
@@ -127,7 +152,21 @@ class TelemetryWriter {
   TelemetryWriter() = default;
   void run();
   TelemetryRing ring_;
-  std::FILE* csv_ = nullptr;
+  // The CSV, written by the writer thread only.
+  std::string open_csv();       // "" or what failed
+  std::string write_pending();  // "" or what failed
+  void flush_csv(bool last);
+  void csv_failed(const std::string& why);
+  std::string csv_path_;
+  int fd_ = -1;
+  bool header_written_ = false;
+  std::string pending_;            // whole rows not yet in the file
+  std::uint64_t pending_rows_ = 0;
+  std::uint64_t committed_ = 0;    // bytes of whole rows in the file
+  CsvStatus on_csv_;
+  bool csv_ok_ = true;
+  std::chrono::steady_clock::time_point retry_at_{};
+  std::atomic<std::uint64_t> rows_written_{0}, rows_lost_{0}, write_errors_{0};
   Progress progress_;
   WakePolicy wake_policy_;
   std::vector<TelemetryRow> rows_;
@@ -145,5 +184,12 @@ class TelemetryWriter {
   std::thread thread_;
   bool finished_ = false;
 };
+
+// A CSV whose last line has no newline (a write cut short by SIGKILL or a power cut) is cut
+// back to its last whole row. Returns the bytes cut (0: the file was whole), or what failed.
+Result<std::size_t, std::string> repair_torn_tail(const std::string& csv_path);
+// repair_torn_tail over every *.csv in a folder (missing folder: nothing to do); one line
+// per file mended, for the log.
+std::vector<std::string> repair_torn_files(const std::string& dir);
 
 }  // namespace nxtloop::daemon

@@ -119,6 +119,11 @@ if(NXTLOOP_BRICK_HELPER)
   target_compile_definitions(classroom_tests PRIVATE NXTLOOP_WITH_HELPER=1)
 endif()
 nxtloop_test(http_server_tests daemon/http_server_test.cpp)
+nxtloop_test(telemetry_durability_tests daemon/telemetry_durability_test.cpp)
+nxtloop_test(nxtloopd_kill_tests daemon/nxtloopd_kill_test.cpp)
+target_link_libraries(nxtloopd_kill_tests PRIVATE nlohmann_json::nlohmann_json PkgConfig::HTTPLIB)
+target_compile_definitions(nxtloopd_kill_tests PRIVATE NXTLOOPD_BIN="$<TARGET_FILE:nxtloopd>")
+add_dependencies(nxtloopd_kill_tests nxtloopd)
 target_link_libraries(http_server_tests PRIVATE PkgConfig::HTTPLIB)
 
 # The dashboard in headless Chromium.

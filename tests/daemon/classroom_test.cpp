@@ -11,6 +11,8 @@
 #include <gtest/gtest.h>
 #include <httplib.h>
 
+#include <filesystem>
+#include <fstream>
 #include <nlohmann/json.hpp>
 #include <thread>
 
@@ -194,11 +196,11 @@ TEST(ClassroomApi, TheTokenIsEnforced) {
   anonymous.set_bearer_token_auth("s3cre7");
   EXPECT_EQ(anonymous.Get("/metrics")->status, 401);
   // A stream asks for the token too, before it opens.
-  test_support::RawClient stream{c.port};
+  testing::RawClient stream{c.port};
   stream.send("GET /api/robots/r1/telemetry HTTP/1.1\r\nAuthorization: Bearer wrong\r\n\r\n");
   ASSERT_TRUE(stream.wait_closed());
   EXPECT_EQ(stream.got.find("HTTP/1.1 401"), 0u) << stream.got;
-  test_support::RawClient good{c.port};
+  testing::RawClient good{c.port};
   good.send("GET /api/robots/r1/telemetry HTTP/1.1\r\nAuthorization: Bearer s3cret\r\n\r\n");
   EXPECT_NE(good.read_until("data: ").find("data: {"), std::string::npos) << good.got;
   EXPECT_TRUE(constant_time_equal("abc", "abc"));
@@ -381,15 +383,15 @@ namespace {
 TEST(ClassroomApi, AStopIsAnsweredAndTheMotorsStoppedWithEveryStreamOpen) {
   Classroom c;
   ASSERT_TRUE(c.eventually([&] { return c.get("/api/robots/r1")["state"] == "running"; }));
-  std::vector<std::unique_ptr<test_support::RawClient>> streams;
+  std::vector<std::unique_ptr<testing::RawClient>> streams;
   for (int i = 0; i < 256; ++i) {
-    streams.push_back(std::make_unique<test_support::RawClient>(c.port));
+    streams.push_back(std::make_unique<testing::RawClient>(c.port));
     streams.back()->send("GET /api/robots/r1/telemetry HTTP/1.1\r\nHost: x\r\n\r\n");
   }
   for (auto& s : streams) ASSERT_NE(s->read_until("data: {").find("data: {"), std::string::npos) << s->got;
   EXPECT_EQ(c.api->counters().streams.load(), 256u);
   // The 257th: 503 with Retry-After.
-  test_support::RawClient extra{c.port};
+  testing::RawClient extra{c.port};
   extra.send("GET /api/robots/r1/telemetry HTTP/1.1\r\n\r\n");
   ASSERT_TRUE(extra.wait_closed());
   EXPECT_EQ(extra.got.find("HTTP/1.1 503"), 0u) << extra.got;
@@ -437,6 +439,50 @@ TEST(ClassroomConfig, StreamLimitAndTlsKeys) {
   EXPECT_EQ(plain_http_warning(s), "");
   s = ServerSettings{};
   EXPECT_EQ(plain_http_warning(s), "");  // loopback
+}
+
+}  // namespace
+}  // namespace nxtloop::daemon
+
+namespace nxtloop::daemon {
+namespace {
+
+// Issue 16: a log_dir that cannot be written does not stop control; the API and /metrics
+// say the CSV stopped, and it resumes when the folder can be made.
+TEST(ClassroomRobot, AnUnwritableLogDirStopsTheCsvNotTheRobot) {
+  const auto dir = std::filesystem::temp_directory_path() / ("nxtloop-logdir-" + std::to_string(::getpid()));
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  const auto blocker = dir / "runs";
+  { std::ofstream{blocker} << "a file where the folder should be"; }
+  auto cfg = parse_classroom_config("[[robot]]\nname = \"r\"\nexperiment = \"orientation\"\ntarget_deg = 90\nrate_hz = 50\n",
+                                    "t.toml");
+  ASSERT_TRUE(cfg) << cfg.error();
+  ClassroomRobot robot{cfg->robots[0], blocker.string()};
+  robot.start_thread();
+  const auto eventually = [](auto p) {
+    for (int i = 0; i < 2000 && !p(); ++i) std::this_thread::sleep_for(10ms);
+    return p();
+  };
+  ASSERT_TRUE(eventually([&] { return robot.metrics().cycles > 20; }));
+  auto s = robot.snapshot();
+  EXPECT_EQ(s.state, RobotState::Running);
+  EXPECT_FALSE(robot.metrics().csv_ok.load());
+  EXPECT_NE(s.csv_error.find("Not a directory"), std::string::npos) << s.csv_error;
+  EXPECT_EQ(s.last_error.rfind("telemetry stopped: ", 0), 0u) << s.last_error;
+  EXPECT_GE(robot.metrics().csv_errors.load(), 1u);
+  std::filesystem::remove(blocker);
+  ASSERT_TRUE(eventually([&] { return robot.metrics().csv_ok.load(); }));
+  EXPECT_EQ(robot.snapshot().csv_error, "");
+  robot.shut_down();
+  std::ifstream csv{robot.snapshot().csv};
+  std::string header, first;
+  ASSERT_TRUE(std::getline(csv, header));
+  EXPECT_EQ(header.rfind("cycle,t_s,", 0), 0u);
+  ASSERT_TRUE(std::getline(csv, first));
+  EXPECT_EQ(first.rfind("0,", 0), 0u);  // the rows from before the folder came are there
+  EXPECT_EQ(robot.metrics().csv_rows_lost.load(), 0u);
+  std::filesystem::remove_all(dir);
 }
 
 }  // namespace

@@ -26,7 +26,7 @@ namespace nxtloop::daemon {
 namespace {
 
 using namespace std::chrono_literals;
-using test_support::RawClient;
+using testing::RawClient;
 
 TEST(RequestExtent, ContentLengthChunkedAndLimits) {
   auto x = request_extent("GET /a HTTP/1.1\r\nHost: h\r\n\r\n", 8192, 16384);

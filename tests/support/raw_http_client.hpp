@@ -14,7 +14,7 @@
 #include <chrono>
 #include <string>
 
-namespace nxtloop::test_support {
+namespace nxtloop::testing {
 
 using namespace std::chrono_literals;
 
@@ -63,4 +63,4 @@ struct RawClient {
   std::string got;
 };
 
-}  // namespace nxtloop::test_support
+}  // namespace nxtloop::testing
