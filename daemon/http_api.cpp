@@ -115,6 +115,15 @@ std::optional<json> object_body(const httplib::Request& req, httplib::Response& 
   return body;
 }
 
+// The methods a path of the API takes, or nullptr for a path that is not the API's.
+const char* allowed_methods(const std::string& path) {
+  static const std::regex gets{R"(/api/robots(/[^/]+(/telemetry)?)?|/metrics|/)"};
+  static const std::regex posts{R"(/api/robots/[^/]+/(start|stop|setpoint|gains))"};
+  if (std::regex_match(path, gets)) return "GET, HEAD";
+  if (std::regex_match(path, posts)) return "POST";
+  return nullptr;
+}
+
 }  // namespace
 
 std::string dashboard_dir() {
@@ -333,9 +342,18 @@ HttpApi::HttpApi(const ServerSettings& settings, std::vector<std::unique_ptr<Cla
     }
     res.set_content(out, "text/plain; version=0.0.4");
   });
-  s.set_error_handler([](const httplib::Request&, httplib::Response& res) {
-    if (res.status == 404 && res.body.empty()) error(res, 404, "no such endpoint");
-    if (res.status == 413 && res.body.empty()) error(res, 413, "request body over 16 KiB");
+  s.set_error_handler([](const httplib::Request& req, httplib::Response& res) {
+    if (!res.body.empty()) return;
+    if (res.status == 404) {
+      // A known path asked with the wrong method: 405 and the methods it takes.
+      if (const char* allow = allowed_methods(req.path)) {
+        res.set_header("Allow", allow);
+        return error(res, 405, fmt::format("{} takes {}, not {}", req.path, allow, req.method));
+      }
+      return error(res, 404, "no such endpoint");
+    }
+    if (res.status == 413) return error(res, 413, "request body over 16 KiB");
+    if (res.status >= 400) error(res, res.status, res.status < 500 ? "a malformed request" : "the server failed");
   });
 }
 

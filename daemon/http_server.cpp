@@ -133,7 +133,7 @@ RequestExtent request_extent(std::string_view b, std::size_t max_head, std::size
   if (crlf != std::string_view::npos && (lf == std::string_view::npos || crlf < lf)) {
     end = crlf, sep = 4;
   } else if (lf != std::string_view::npos) {
-    end = lf, sep = 2;
+    return fail(400, "header lines end in CRLF");
   }
   if (end == std::string_view::npos) {
     if (b.size() > max_head) return fail(431, fmt::format("request line and headers over {} KiB", max_head / 1024));
@@ -162,6 +162,14 @@ RequestExtent request_extent(std::string_view b, std::size_t max_head, std::size
       }
       x.head.method = std::string{line.substr(0, sp1)};
       x.head.target = std::string{line.substr(sp1 + 1, sp2 - sp1 - 1)};
+      const auto version = line.substr(sp2 + 1);
+      if (version != "HTTP/1.1" && version != "HTTP/1.0") return fail(400, "HTTP/1.1 or HTTP/1.0 only");
+      if (x.head.target.front() == '?') return fail(400, "a request target without a path");
+      // The methods the router knows (cpp-httplib's request line); any other is refused here.
+      static const std::string_view known[] = {"GET", "HEAD", "POST", "PUT", "DELETE", "OPTIONS", "PATCH", "TRACE"};
+      if (std::find(std::begin(known), std::end(known), x.head.method) == std::end(known)) {
+        return fail(405, fmt::format("this server takes GET, HEAD and POST, not {}", x.head.method));
+      }
       x.head.path = percent_decode(x.head.target.substr(0, x.head.target.find('?')));
       continue;
     }
@@ -209,6 +217,7 @@ const char* reason(int status) {
     case 401: return "Unauthorized";
     case 404: return "Not Found";
     case 408: return "Request Timeout";
+    case 405: return "Method Not Allowed";
     case 413: return "Payload Too Large";
     case 431: return "Request Header Fields Too Large";
     case 503: return "Service Unavailable";
@@ -479,7 +488,10 @@ struct HttpServer::Impl {
       }
       if (start > 0) c.in.erase(0, start);
       auto x = request_extent(c.in, opt.max_head_bytes, opt.max_body_bytes);
-      if (x.error_status != 0) return answer_and_close(c, x.error_status, json_error(x.error));
+      if (x.error_status != 0) {
+        return answer_and_close(c, x.error_status, json_error(x.error),
+                                x.error_status == 405 ? "Allow: GET, HEAD, POST\r\n" : "");
+      }
       if (!x.complete) return;
       auto opening = opener ? opener(x.head) : StreamOpening{};
       if (opening.status != 0 && opening.status != 200) {

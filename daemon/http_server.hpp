@@ -106,7 +106,9 @@ class HttpServer {
 };
 
 // What a request's head says of its extent, from the bytes read so far: still incomplete,
-// complete at `length` bytes, or an error the loop answers itself (status 400, 413, 431).
+// complete at `length` bytes, or an error the loop answers itself (status 400, 405 for a
+// method the router does not know, 413, 431). Header lines end in CRLF; a request line is
+// METHOD TARGET HTTP/1.x, as the router's parser takes it.
 struct RequestExtent {
   bool complete = false;
   std::size_t length = 0;

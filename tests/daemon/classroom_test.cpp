@@ -13,7 +13,12 @@
 
 #include <filesystem>
 #include <fstream>
+#include <fmt/format.h>
 #include <nlohmann/json.hpp>
+
+#include <map>
+#include <random>
+#include <set>
 #include <thread>
 
 #include "tests/support/raw_http_client.hpp"
@@ -483,6 +488,154 @@ TEST(ClassroomRobot, AnUnwritableLogDirStopsTheCsvNotTheRobot) {
   EXPECT_EQ(first.rfind("0,", 0), 0u);  // the rows from before the folder came are there
   EXPECT_EQ(robot.metrics().csv_rows_lost.load(), 0u);
   std::filesystem::remove_all(dir);
+}
+
+}  // namespace
+}  // namespace nxtloop::daemon
+
+namespace nxtloop::daemon {
+namespace {
+
+// Issue 16: generated bad input on every endpoint. Random methods, paths (real ones, real
+// ones with random robots and segments, random bytes), bodies (random JSON of random types
+// and sizes, the API's own keys with random values, broken JSON, past the size limit) and
+// tokens (right, wrong, none), sent as raw bytes. Every answer is 200, 400, 401, 404, 405,
+// 408, 413 or 431, every error has a JSON body with "error", and a robot's settings change
+// only on a 200.
+struct Generator {
+  std::mt19937_64 rng;
+  explicit Generator(std::uint64_t seed) : rng(seed) {}
+  std::size_t below(std::size_t n) { return std::uniform_int_distribution<std::size_t>{0, n - 1}(rng); }
+  bool coin(double p = 0.5) { return std::bernoulli_distribution{p}(rng); }
+  std::string bytes(std::size_t n, bool printable) {
+    std::string s;
+    for (std::size_t i = 0; i < n; ++i) s += static_cast<char>(printable ? 33 + below(94) : below(256));
+    return s;
+  }
+  json value(int depth) {
+    switch (below(depth > 2 ? 5 : 7)) {
+      case 0: return nullptr;
+      case 1: return coin();
+      case 2: {
+        const double specials[] = {0.0, -1.0, 1e308, -1e308, 360.0, 360.0001, -0.0, 1e-320, 100.0, 1e6, 1e6 + 1};
+        return coin() ? json(specials[below(std::size(specials))]) : json(std::uniform_real_distribution<>{-1e4, 1e4}(rng));
+      }
+      case 3: return static_cast<std::int64_t>(rng());
+      case 4: return bytes(below(40), true);
+      case 5: {
+        json a = json::array();
+        for (std::size_t i = below(6); i > 0; --i) a.push_back(value(depth + 1));
+        return a;
+      }
+      default: {
+        json o = json::object();
+        for (std::size_t i = below(6); i > 0; --i) o[key()] = value(depth + 1);
+        return o;
+      }
+    }
+  }
+  std::string key() {
+    const char* keys[] = {"target_deg", "waypoints", "ge", "gr", "gu", "L", "x", ""};
+    return coin(0.8) ? keys[below(std::size(keys))] : bytes(below(10), true);
+  }
+  std::string body() {
+    switch (below(6)) {
+      case 0: return "";
+      case 1: return value(0).dump();
+      case 2: {  // the API's own shapes with random values
+        json o;
+        for (const char* k : {"target_deg", "waypoints", "ge", "gr", "gu"}) {
+          if (coin(0.4)) o[k] = coin(0.3) ? json::array({json::array({value(2), value(2)})}) : value(2);
+        }
+        return o.dump();
+      }
+      case 3: {  // JSON cut short or with a byte changed
+        auto s = value(0).dump();
+        if (!s.empty() && coin()) s[below(s.size())] = static_cast<char>(below(256));
+        return s.substr(0, below(s.size() + 1));
+      }
+      case 4: return bytes(below(200), false);
+      default: return std::string(below(2) ? 16 * 1024 + 1 + below(4000) : below(16 * 1024), coin() ? ' ' : '[');
+    }
+  }
+  std::string path() {
+    const char* robots[] = {"r1", "r2", "nobody", "%72%31", "", "r1/x", "..", "%00", "r1%2Fstop"};
+    const char* verbs[] = {"start", "stop", "setpoint", "gains", "telemetry", "", "nope"};
+    switch (below(6)) {
+      case 0: return "/api/robots";
+      case 1: return fmt::format("/api/robots/{}", robots[below(std::size(robots))]);
+      case 2:
+      case 4: return fmt::format("/api/robots/{}/{}", robots[below(std::size(robots))], verbs[below(std::size(verbs))]);
+      case 3: {
+        const char* others[] = {"/metrics", "/", "/static/../../etc/passwd", "/static/nothing.js", "/api", "//api/robots",
+                                "/api/robots?x=1", "/api/robots/r1/setpoint?target_deg=1"};
+        return others[below(std::size(others))];
+      }
+      default: return "/" + bytes(below(30), true);
+    }
+  }
+  std::string method() {
+    const char* m[] = {"GET", "POST", "PUT", "DELETE", "PATCH", "HEAD", "OPTIONS", "get", "BREW"};
+    if (coin(0.7)) return coin(0.6) ? "POST" : "GET";
+    return m[below(std::size(m))];
+  }
+};
+
+json settings_of(ClassroomRobot& r) {
+  const auto s = r.snapshot();
+  json w = json::array();
+  for (const auto& p : s.settings.config.waypoints) w.push_back({p.x(), p.y()});
+  const auto& f = s.settings.config.orientation.fuzzy;
+  return {{"experiment", s.experiment}, {"target", s.settings.config.target_deg}, {"waypoints", w},
+          {"gains", {f.Ge, f.Gr, f.Gu}}};
+}
+
+TEST(ClassroomApi, GeneratedBadInputGetsAJsonErrorAndChangesNothing) {
+  Classroom c{"", "s3cret"};
+  Generator g{20261217};
+  std::map<int, int> statuses;
+  const std::set<int> allowed{200, 400, 401, 404, 405, 408, 413, 431};
+  for (int i = 0; i < 1500; ++i) {
+    const auto method = g.method(), path = g.path(), body = g.body();
+    std::string request = method + " " + path + " HTTP/1.1\r\nHost: x\r\nConnection: close\r\n";
+    const auto token = g.coin(0.7) ? 1 : g.below(4);
+    if (token == 1) request += "Authorization: Bearer s3cret\r\n";
+    if (token == 2) request += "Authorization: Bearer " + g.bytes(g.below(12), true) + "\r\n";
+    if (token == 3) request += "Authorization: s3cret\r\n";
+    if (!body.empty() || g.coin(0.2)) request += fmt::format("Content-Length: {}\r\n", body.size());
+    request += "\r\n" + body;
+    const auto before = json{settings_of(*c.robots[0]), settings_of(*c.robots[1])};
+    if (std::getenv("NXTLOOP_TRACE_CASES")) std::fprintf(stderr, "case %d: %s %s %zu %zu\n", i, method.c_str(), path.c_str(), body.size(), token);
+    testing::RawClient client{c.port};
+    ASSERT_TRUE(client.connected);
+    ::send(client.fd, request.data(), request.size(), MSG_NOSIGNAL);
+    client.read_until("\r\n\r\n");
+    // A stream (the right token on a robot's telemetry) stays open: its head is the answer.
+    if (client.got.find("text/event-stream") == std::string::npos) client.wait_closed();
+    const auto& got = client.got;
+    const std::string what = fmt::format("case {}: {} {} ({} body bytes, token {})", i, method, path, body.size(), token);
+    ASSERT_EQ(got.rfind("HTTP/1.1 ", 0), 0u) << what << "\n" << got.substr(0, 200);
+    const int status = std::stoi(got.substr(9, 3));
+    ++statuses[status];
+    EXPECT_TRUE(allowed.contains(status)) << what << "\n" << got.substr(0, 300);
+    const auto end = got.find("\r\n\r\n");
+    if (status != 200 && method != "HEAD") {
+      const auto j = json::parse(got.substr(end + 4), nullptr, false);
+      EXPECT_TRUE(j.is_object() && j.contains("error") && j["error"].is_string()) << what << "\n" << got.substr(0, 300);
+    }
+    const auto after = json{settings_of(*c.robots[0]), settings_of(*c.robots[1])};
+    if (status != 200) {
+      EXPECT_EQ(before, after) << what;
+    }
+    if (HasFailure()) break;
+  }
+  std::string summary;
+  for (auto [s, n] : statuses) summary += fmt::format(" {}: {}", s, n);
+  std::printf("answers by status:%s\n", summary.c_str());
+  EXPECT_GT(statuses[200], 20);
+  EXPECT_GT(statuses[400], 20);
+  EXPECT_GT(statuses[401], 20);
+  EXPECT_GT(statuses[404], 20);
 }
 
 }  // namespace

@@ -57,6 +57,11 @@ TEST(RequestExtent, ContentLengthChunkedAndLimits) {
             400);
   EXPECT_EQ(request_extent("POST / HTTP/1.1\r\nContent-Length: -1\r\n\r\n", 8192, 16384).error_status, 400);
   EXPECT_EQ(request_extent("NONSENSE\r\n\r\n", 8192, 16384).error_status, 400);
+  EXPECT_EQ(request_extent("BREW /pot HTTP/1.1\r\n\r\n", 8192, 16384).error_status, 405);
+  EXPECT_EQ(request_extent("get / HTTP/1.1\r\n\r\n", 8192, 16384).error_status, 405);
+  EXPECT_EQ(request_extent("GET / HTTP/2.0\r\n\r\n", 8192, 16384).error_status, 400);
+  EXPECT_EQ(request_extent("GET ?x HTTP/1.1\r\n\r\n", 8192, 16384).error_status, 400);
+  EXPECT_EQ(request_extent("GET / HTTP/1.1\nHost: x\n\n", 8192, 16384).error_status, 400);
   EXPECT_EQ(request_extent("POST / HTTP/1.1\r\nTransfer-Encoding: chunked\r\n\r\nzz\r\n", 8192, 16384).error_status, 400);
 }
 
