@@ -159,7 +159,7 @@ Result<ClassroomConfig, std::string> parse_classroom_config(const std::string& t
       c.only(t,
              {"name", "brick", "experiment", "target_deg", "waypoints", "rate_hz", "law", "gains",
               "L", "heading_source", "tolerance_m", "kp", "v_max_m_s", "mode", "helper_watchdog_ms", "emu_latency",
-              "emu_heading_deg", "seed", "emu_drop_after_telegrams"},
+              "emu_heading_deg", "seed", "emu_drop_after_telegrams", "emu_fault_gap_s"},
              "[[robot]]");
       c.string(t, "name", r.name);
       if (!c.failed() && r.name.empty()) c.fail(t, "a robot needs a name");
@@ -299,6 +299,10 @@ Result<ClassroomConfig, std::string> parse_classroom_config(const std::string& t
       double drop = 0;
       c.number(t, "emu_drop_after_telegrams", drop, 0, 1e12);
       r.emu_drop_after_telegrams = static_cast<std::uint64_t>(drop);
+      c.number(t, "emu_fault_gap_s", r.emu_fault_gap_s, 0, 1e6);
+      if (!c.failed() && r.emu_fault_gap_s > 0 && r.emu_fault_gap_s < 1) {
+        c.fail(*t.get("emu_fault_gap_s"), "emu_fault_gap_s is 0 (no campaign) or at least 1 s");
+      }
       if (!c.failed()) {
         if (auto l = sim::parse_link_latency(r.emu_latency); !l) c.fail(*t.get("emu_latency"), l.error());
       }

@@ -37,6 +37,9 @@ struct RobotSettings {
   double emu_heading_deg = 0.0;
   std::uint64_t seed = 1;
   std::uint64_t emu_drop_after_telegrams = 0;  // fault injection, for tests and drills
+  // A fault campaign on the emulated brick (sim/fault_plan.hpp): episodes of every class,
+  // this many seconds apart on average, drawn from `seed`; 0: none.
+  double emu_fault_gap_s = 0.0;
   int line = 0;  // where the [[robot]] table starts, for messages
 };
 

@@ -29,6 +29,11 @@ const char* to_string(RobotState s) {
 ClassroomRobot::ClassroomRobot(RobotSettings settings, std::string log_dir)
     : settings_(std::move(settings)), log_dir_(std::move(log_dir)) {
   want_run_ = settings_.experiment != RobotExperiment::Idle;
+  if (settings_.emu_fault_gap_s > 0 && settings_.brick == "emu") {
+    constexpr double kCampaignHours = 24;
+    campaign_ = std::make_shared<sim::FaultCampaign>(settings_.seed, protocol::SteadyClock{}.now(),
+                                                     settings_.emu_fault_gap_s, kCampaignHours * 3600);
+  }
 }
 
 ClassroomRobot::~ClassroomRobot() { shut_down(); }
@@ -151,6 +156,7 @@ void ClassroomRobot::run() {
     if (auto l = sim::parse_link_latency(s.emu_latency)) emu.latency = *l;
     // The fault drops the first link only: the brick that comes back is sound.
     if (metrics_.reconnects == 0) emu.faults.drop_after_telegrams = s.emu_drop_after_telegrams;
+    emu.faults.campaign = campaign_;
     auto connection = connect_brick(*spec, clock, emu);
     if (!connection) {
       std::unique_lock lock{mutex_};
@@ -161,7 +167,8 @@ void ClassroomRobot::run() {
       backoff = std::min(backoff * 2, std::chrono::milliseconds{8000});
       continue;
     }
-    backoff = std::chrono::milliseconds{500};
+    const auto connected_at = std::chrono::steady_clock::now();
+    auto fault_backoff = std::chrono::milliseconds{250};  // doubled before its first use
     protocol::BrickClient client{connection->link(), protocol::ClientOptions{protocol::Milliseconds{1000}, &clock}};
     bool link_lost = false;
     while (!link_lost) {
@@ -189,6 +196,7 @@ void ClassroomRobot::run() {
         metrics_.replies += row.replies;
         metrics_.skipped_deadlines += row.skipped;
         if (row.fresh == 0) ++metrics_.stale_samples;
+        if (row.lost_reply) ++metrics_.lost_replies;
         ++metrics_.buckets[RobotMetrics::bucket_of(row.late_ms)];
         metrics_.lateness_sum_ms = metrics_.lateness_sum_ms + row.late_ms;
         std::lock_guard lock{mutex_};
@@ -218,6 +226,7 @@ void ClassroomRobot::run() {
       // (ending it would close a Bluetooth stream, experiment.hpp).
       auto config = s.config;
       config.keep_helper_on_signal = SIGUSR1;
+      const auto run_began = std::chrono::steady_clock::now();
       Experiment experiment{client, clock, config};
       const auto report = run_experiment(experiment, clock, **writer, stop_run_, [this](const Experiment& e) {
         // The API shows the rate in use: with rate_hz = "auto", the one the probe chose.
@@ -228,7 +237,7 @@ void ClassroomRobot::run() {
       });
       (*writer)->finish();
       metrics_.csv_rows_lost += (*writer)->csv_counters().rows_lost;
-      std::lock_guard lock{mutex_};
+      std::unique_lock lock{mutex_};
       motors_stopped_ = report.motors_stopped;
       if (report.signal == SIGUSR1) continue;  // new settings: run again at once
       if (report.signal != 0) {
@@ -246,8 +255,27 @@ void ClassroomRobot::run() {
         state_ = link_lost ? RobotState::Reconnecting : RobotState::Faulted;
         if (link_lost) {
           ++metrics_.reconnects;
+          // A link that dies soon after it was opened is not opened again at once: the
+          // backoff goes on doubling (a brick that accepts and then drops every connection
+          // must not be hammered); one that lived a while is opened again at once.
+          if (std::chrono::steady_clock::now() - connected_at < std::chrono::seconds{10}) {
+            changed_.notify_all();
+            changed_.wait_for(lock, backoff, [&] { return shutting_down_; });
+            backoff = std::min(backoff * 2, std::chrono::milliseconds{8000});
+          } else {
+            backoff = std::chrono::milliseconds{500};
+          }
         } else {
-          want_run_ = false;
+          // The brick answers (its motors stopped) but the run failed: faulted for a while,
+          // then the experiment is tried again (0.5 s doubling to 8 s while runs keep failing
+          // within a minute), until a stop.
+          ++metrics_.faulted_runs;
+          const auto ran = std::chrono::steady_clock::now() - run_began;
+          fault_backoff = ran > std::chrono::minutes{1} ? std::chrono::milliseconds{500}
+                                                        : std::min(fault_backoff * 2, std::chrono::milliseconds{8000});
+          changed_.notify_all();
+          changed_.wait_for(lock, fault_backoff, [&] { return shutting_down_ || !want_run_; });
+          if (!want_run_ && !shutting_down_) state_ = RobotState::Stopped;
         }
       }
     }

@@ -7,8 +7,8 @@
 //   running      the fixed-rate loop is on
 //   finished     the experiment ended by itself (the last waypoint); motors stopped
 //   stopped      stopped by a request; motors stopped
-//   faulted      the experiment failed and the brick answers no more; motors stopped if the
-//                link allowed
+//   faulted      the experiment failed while the brick answers (motors stopped); tried again
+//                after 0.5 s, doubling to 8 s while runs keep failing, until a stop
 //   reconnecting waiting (with backoff, 0.5 s doubling to 8 s) to open the link again
 //
 // A lost link (or repeated timeouts) while running goes to reconnecting, then resumes the
@@ -28,6 +28,7 @@
 #include "daemon/classroom_config.hpp"
 #include "daemon/run_loop.hpp"
 #include "daemon/telemetry.hpp"
+#include "sim/fault_plan.hpp"
 
 namespace nxtloop::daemon {
 
@@ -38,6 +39,8 @@ struct RobotMetrics {
   std::atomic<std::uint64_t> cycles{0}, late_cycles{0}, replies{0}, link_errors{0}, reconnects{0};
   // Deadlines the overrun policy skipped; cycles that reused the previous compass reading.
   std::atomic<std::uint64_t> skipped_deadlines{0}, stale_samples{0};
+  // Replies lost or garbled (each costing its cycle); runs that failed with the brick answering.
+  std::atomic<std::uint64_t> lost_replies{0}, faulted_runs{0};
   // Lateness histogram, upper bounds in ms: 0.5, 1, 2, 5, 10, 20, 50, 100, +Inf.
   static constexpr double kBuckets[] = {0.5, 1, 2, 5, 10, 20, 50, 100};
   std::atomic<std::uint64_t> buckets[9]{};
@@ -92,6 +95,9 @@ class ClassroomRobot {
   Snapshot snapshot() const;
   const std::string& name() const { return settings_.name; }
   RobotMetrics& metrics() { return metrics_; }
+  // The emulated brick's fault campaign (emu_fault_gap_s), or nullptr; its clock's origin.
+  const sim::FaultCampaign* fault_campaign() const { return campaign_.get(); }
+  std::chrono::steady_clock::time_point created() const { return created_; }
 
   // How fresh the robot's rows are in the API follows who watches: while a telemetry stream
   // is open, 20 rows a second reach it; while the robot was polled (GET /api/robots, the
@@ -139,6 +145,8 @@ class ClassroomRobot {
   std::atomic<int> stop_run_{0};
   std::atomic<int> viewers_{0};
   std::atomic<std::int64_t> polled_at_ns_{std::numeric_limits<std::int64_t>::min() / 2};  // steady clock
+  std::chrono::steady_clock::time_point created_ = std::chrono::steady_clock::now();
+  std::shared_ptr<sim::FaultCampaign> campaign_;
   std::thread thread_;
 };
 

@@ -263,6 +263,12 @@ Result<Experiment::CompassRead> Experiment::take_compass_reading(const Result<Ls
     out.fresh = true;
   } else if (reply) {
     compass_in_flight_ = false;
+  } else if (reply.error().is_status(Status::BusError)) {
+    // The transaction failed on the bus (a NACK retried three times, or no answer in
+    // 100 ms): the channel's error is sticky until the next LSWRITE (c_lowspeed.c
+    // cLowSpeedCtrl, LOWSPEED_ERROR; docs/firmware-audit.md row 61), so a new transaction
+    // is started and this cycle goes on with the previous reading.
+    compass_in_flight_ = false;
   } else if (!reply.error().is_status(Status::PendingCommunication)) {
     return reply.error();
   }

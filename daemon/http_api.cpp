@@ -45,7 +45,21 @@ json telemetry_json(const TelemetryRow& r, RobotState state) {
           {"state", to_string(state)}};
 }
 
-json robot_json(const ClassroomRobot::Snapshot& s) {
+// An emulated brick's fault campaign so far, on the robot's clock (seconds since it was made).
+json campaign_json(const ClassroomRobot& r) {
+  const auto* c = r.fault_campaign();
+  if (c == nullptr) return nullptr;
+  const auto origin = r.created();
+  const auto since = [&](auto t) { return std::chrono::duration<double>(t - origin).count(); };
+  json episodes = json::array();
+  for (const auto& e : c->begun(protocol::SteadyClock{}.now())) {
+    episodes.push_back({{"kind", sim::to_string(e.episode.kind)}, {"begin_s", since(e.episode.begin)},
+                        {"end_s", since(e.episode.end)}, {"magnitude", e.episode.magnitude}, {"applied", e.applied}});
+  }
+  return {{"clock_s", since(std::chrono::steady_clock::now())}, {"episodes", episodes}};
+}
+
+json robot_json(const ClassroomRobot::Snapshot& s, RobotMetrics& m) {
   const auto& cfg = s.settings.config;
   const auto& gains = s.experiment == std::string{"path"} ? cfg.path.fuzzy : cfg.orientation.fuzzy;
   json waypoints = json::array();
@@ -66,6 +80,10 @@ json robot_json(const ClassroomRobot::Snapshot& s) {
           {"last_error", s.last_error},
           {"csv", s.csv},
           {"csv_ok", s.csv_error.empty()},
+          {"counters", {{"cycles", m.cycles.load()}, {"late_cycles", m.late_cycles.load()},
+                        {"stale_samples", m.stale_samples.load()}, {"lost_replies", m.lost_replies.load()},
+                        {"link_errors", m.link_errors.load()}, {"reconnects", m.reconnects.load()},
+                        {"faulted_runs", m.faulted_runs.load()}}},
           {"csv_error", s.csv_error}};
 }
 
@@ -239,14 +257,16 @@ HttpApi::HttpApi(const ServerSettings& settings, std::vector<std::unique_ptr<Cla
 
   s.Get("/api/robots", [this](const httplib::Request&, httplib::Response& res) {
     json all = json::array();
-    for (auto& r : robots_) r->note_polled(), all.push_back(robot_json(r->snapshot()));
+    for (auto& r : robots_) r->note_polled(), all.push_back(robot_json(r->snapshot(), r->metrics()));
     ok(res, all);
   });
   s.Get(R"(/api/robots/([^/]+))", [this](const httplib::Request& req, httplib::Response& res) {
     auto* r = robot_or_404(req, res);
     if (!r) return;
     r->note_polled();
-    ok(res, robot_json(r->snapshot()));
+    auto body = robot_json(r->snapshot(), r->metrics());
+    if (r->fault_campaign() != nullptr) body["emu_faults"] = campaign_json(*r);
+    ok(res, body);
   });
   s.Post(R"(/api/robots/([^/]+)/(start|stop))", [this](const httplib::Request& req, httplib::Response& res) {
     auto* r = robot_or_404(req, res);
@@ -319,6 +339,10 @@ HttpApi::HttpApi(const ServerSettings& settings, std::vector<std::unique_ptr<Cla
     for (auto& r : robots_) out += fmt::format("nxtloop_stale_samples_total{{robot=\"{}\"}} {}\n", r->name(), r->metrics().stale_samples.load());
     family("replies_total", "counter", "Replies received from the brick.");
     for (auto& r : robots_) out += fmt::format("nxtloop_replies_total{{robot=\"{}\"}} {}\n", r->name(), r->metrics().replies.load());
+    family("lost_replies_total", "counter", "Replies lost or garbled; each cost its cycle.");
+    for (auto& r : robots_) out += fmt::format("nxtloop_lost_replies_total{{robot=\"{}\"}} {}\n", r->name(), r->metrics().lost_replies.load());
+    family("faulted_runs_total", "counter", "Runs that failed while the brick answered (then tried again).");
+    for (auto& r : robots_) out += fmt::format("nxtloop_faulted_runs_total{{robot=\"{}\"}} {}\n", r->name(), r->metrics().faulted_runs.load());
     family("link_errors_total", "counter", "Failed connections and runs ended by the link.");
     for (auto& r : robots_) out += fmt::format("nxtloop_link_errors_total{{robot=\"{}\"}} {}\n", r->name(), r->metrics().link_errors.load());
     family("reconnects_total", "counter", "Links opened again after being lost.");

@@ -87,6 +87,10 @@ RunReport run_experiment(Experiment& experiment, Clock& clock, TelemetryWriter& 
         row.late_ms = late_ms;
         row.skipped = skipped;
         auto r = experiment.cycle(k, row);
+        // A reply lost or garbled (the NXT protocol has no checksum: a flipped byte shows
+        // only as a telegram that does not decode) costs this cycle, not the run.
+        const bool lost = !r && is_lost_reply(r.error().code);
+        row.lost_reply = lost ? 1 : 0;
         // Paced by the brick, the cycle's wait for its sample is not work: busy is from the
         // sample's arrival (t_s) to the command sent.
         row.busy_ms = paced ? std::max(0.0, std::chrono::duration<double, std::milli>(clock.now() - start).count() -
@@ -98,12 +102,12 @@ RunReport run_experiment(Experiment& experiment, Clock& clock, TelemetryWriter& 
         if (is_late_cycle(late_ms, cfg.period_s())) ++report.late_cycles;
         telemetry.push(row);
         if (!r) {
-          if (r.error().code == Errc::Timeout && ++consecutive_timeouts < cfg.max_consecutive_timeouts) {
+          if (lost && ++consecutive_timeouts < cfg.max_consecutive_timeouts) {
             ++report.timeouts;
             continue;  // one lost reply: keep the last command, try the next cycle
           }
           report.failure = consecutive_timeouts >= cfg.max_consecutive_timeouts
-                               ? fmt::format("{} timeouts in a row: {}", consecutive_timeouts, r.error().message())
+                               ? fmt::format("{} lost replies in a row: {}", consecutive_timeouts, r.error().message())
                                : r.error().message();
           break;
         }

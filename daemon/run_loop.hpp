@@ -44,7 +44,7 @@ struct RunReport {
   std::uint64_t late_cycles = 0;  // started more than a tenth of a period after the deadline
   std::uint64_t skipped_deadlines = 0;  // by the overrun policy
   std::uint64_t stale_samples = 0;      // cycles that reused the previous compass reading
-  std::uint64_t timeouts = 0;
+  std::uint64_t timeouts = 0;  // replies lost or garbled (is_lost_reply), each costing its cycle
   double rate_hz = 0.0;       // the rate in use (chosen by the probe with rate_auto)
   LinkProbe probe;            // what set-up measured of the link
   std::string rate_warning;   // the rate asked for is more than the link sustains
@@ -59,6 +59,28 @@ struct RunReport {
 
 // A late cycle: one that started over a tenth of a period after its deadline.
 constexpr bool is_late_cycle(double late_ms, double period_s) noexcept { return late_ms > 100.0 * period_s; }
+
+// A reply that did not come in time, or came and does not decode as the reply it answers (a
+// byte garbled on the way: the NXT protocol carries no checksum, so a flipped bit shows only
+// as a wrong type, opcode, status, length or field). Up to max_consecutive_timeouts of them
+// in a row cost their cycles (the motors keep the last command); one more ends the run.
+constexpr bool is_lost_reply(protocol::Errc e) noexcept {
+  using protocol::Errc;
+  switch (e) {
+    case Errc::Timeout:
+    case Errc::TooLong:
+    case Errc::Truncated:
+    case Errc::WrongType:
+    case Errc::WrongOpcode:
+    case Errc::WrongLength:
+    case Errc::UnknownStatus:
+    case Errc::BadField:
+    case Errc::BadFrameLength:
+      return true;
+    default:
+      return false;
+  }
+}
 
 // Sets the experiment up, runs it until it finishes, reaches its limits, fails, or
 // `stop_signal` becomes non-zero; then stops the motors.

@@ -65,6 +65,8 @@ struct TelemetryRow {
   double sample_dt_ms = kNotMeasured;
   double link_ms = kNotMeasured;
   int helper_flags = -1;
+  // Not in the CSV: the cycle's reply was lost or garbled (run_loop.hpp is_lost_reply).
+  int lost_reply = 0;
 };
 
 // The CSV header, in the column order of issue 5.

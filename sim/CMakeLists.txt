@@ -4,6 +4,7 @@ find_package(tomlplusplus REQUIRED)
 add_library(nxtloop_sim STATIC
   brick_server.cpp
   emulated_brick.cpp
+  fault_plan.cpp
   file_store.cpp
   helper_model.cpp
   hitechnic_compass_model.cpp

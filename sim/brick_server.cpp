@@ -117,6 +117,17 @@ bool BrickServer::advance_to(time_point t) {
     if (program_stream_) set_program_stream(false);
     return false;
   }
+  // A campaign's Drop keeps the link down for its length; its Sleep puts the brick to sleep.
+  if (const auto* e = faults_.campaign ? faults_.campaign->at(t) : nullptr;
+      e && (e->kind == FaultKind::Drop || e->kind == FaultKind::Sleep)) {
+    faults_.campaign->mark_applied(*e);
+    dropped_ = true;
+    drop_reason_ = e->kind == FaultKind::Drop ? "fault campaign: the link is down"
+                                              : "fault campaign: the brick fell asleep";
+    log_->info("{}: link dropped: {}", endpoint_, drop_reason_);
+    if (program_stream_) set_program_stream(false);
+    return false;
+  }
   const bool timed_out = faults_.drop_after_s > 0 && t - start_ >= ms(faults_.drop_after_s * 1000);
   const bool slept = brick_.asleep() ||
                      (faults_.sleep_after_s > 0 && brick_.seconds() >= faults_.sleep_after_s);
@@ -140,6 +151,15 @@ ServerOutcome BrickServer::handle(std::span<const std::uint8_t> telegram, time_p
   }
   ++telegrams_;
   log_->debug("{} < {:02x}", endpoint_, fmt::join(telegram, " "));
+  // A campaign's episode in force: its rates for this telegram, the plan's otherwise.
+  const FaultEpisode* episode = faults_.campaign ? faults_.campaign->at(at) : nullptr;
+  const auto in_force = [&](FaultKind k) { return episode && episode->kind == k; };
+  brick_.i2c_error_rate = in_force(FaultKind::I2cErrors) ? episode->magnitude : faults_.i2c_error_rate;
+  brick_.battery_sag_mv_per_s = in_force(FaultKind::BatterySag) ? episode->magnitude : faults_.battery_sag_mv_per_s;
+  if (in_force(FaultKind::I2cErrors) || in_force(FaultKind::BatterySag)) faults_.campaign->mark_applied(*episode);
+  const double spike_rate = in_force(FaultKind::DelaySpike) ? 0.5 : faults_.delay_spike_rate;
+  const double spike_ms = in_force(FaultKind::DelaySpike) ? episode->magnitude : faults_.delay_spike_ms;
+  const double corrupt_rate = in_force(FaultKind::Corrupt) ? episode->magnitude : faults_.corrupt_rate;
   auto decoded = decode_command(telegram, CommandLength::AsFirmware);
   if (decoded) {
     out.reply = brick_.execute(*decoded);
@@ -155,7 +175,10 @@ ServerOutcome BrickServer::handle(std::span<const std::uint8_t> telegram, time_p
   if (latency_.reply_max_ms > latency_.reply_min_ms) {
     delay += (latency_.reply_max_ms - latency_.reply_min_ms) * unit(rng_);
   }
-  if (faults_.delay_spike_rate > 0 && unit(rng_) < faults_.delay_spike_rate) delay += faults_.delay_spike_ms;
+  if (spike_rate > 0 && unit(rng_) < spike_rate) {
+    delay += spike_ms;
+    if (in_force(FaultKind::DelaySpike)) faults_.campaign->mark_applied(*episode);
+  }
   out.due = at + ms(delay);
   if (out.reply.size > 0 && faults_.reply_loss_rate > 0 && unit(rng_) < faults_.reply_loss_rate) {
     log_->debug("{}: reply lost (fault)", endpoint_);
@@ -164,9 +187,10 @@ ServerOutcome BrickServer::handle(std::span<const std::uint8_t> telegram, time_p
   if (out.reply.size > 0) {
     ++replies_;
     ready_at_ = out.due + ms(latency_.gap_after_reply_ms);
-    if (faults_.corrupt_rate > 0 && unit(rng_) < faults_.corrupt_rate) {
+    if (corrupt_rate > 0 && unit(rng_) < corrupt_rate) {
       const auto i = std::uniform_int_distribution<std::size_t>{0, out.reply.size - 1}(rng_);
       out.reply.bytes[i] ^= static_cast<std::uint8_t>(1u << std::uniform_int_distribution<int>{0, 7}(rng_));
+      if (in_force(FaultKind::Corrupt)) faults_.campaign->mark_applied(*episode);
     }
     log_->debug("{} > {:02x}", endpoint_, fmt::join(out.reply.view(), " "));
   }

@@ -124,6 +124,11 @@ nxtloop_test(nxtloopd_kill_tests daemon/nxtloopd_kill_test.cpp)
 target_link_libraries(nxtloopd_kill_tests PRIVATE nlohmann_json::nlohmann_json PkgConfig::HTTPLIB)
 target_compile_definitions(nxtloopd_kill_tests PRIVATE NXTLOOPD_BIN="$<TARGET_FILE:nxtloopd>")
 add_dependencies(nxtloopd_kill_tests nxtloopd)
+# The fault campaign, short: 4 robots, 45 s, an episode every 4 s a robot (bench/ has the long form).
+find_package(Python3 REQUIRED COMPONENTS Interpreter)
+add_test(NAME FaultCampaign.Short COMMAND Python3::Interpreter ${PROJECT_SOURCE_DIR}/bench/fault_campaign.py
+  ${PROJECT_BINARY_DIR} --robots 4 --minutes 0.75 --gap 4 --streams 8 --bad-per-s 10 --check)
+set_tests_properties(FaultCampaign.Short PROPERTIES TIMEOUT 240)
 target_link_libraries(http_server_tests PRIVATE PkgConfig::HTTPLIB)
 
 # The dashboard in headless Chromium.
