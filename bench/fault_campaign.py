@@ -290,6 +290,16 @@ def main():
         for e in not_recovered:
             if e["kind"] != "battery_sag":
                 failures.append(f"{e['robot']}: {e['kind']} ending at {e['end'] - started:.1f} s not recovered within 30 s")
+            # What the robot showed meanwhile: its states and last errors, as they changed.
+            seen = []
+            for t, robots in samples:
+                if e["begin"] - 1 <= t <= e["end"] + 30:
+                    r = robots[e["robot"]]
+                    what = (r["state"], r["last_error"], r["counters"]["cycles"] > 0)
+                    if not seen or seen[-1][1] != what:
+                        seen.append((t - started, what))
+            print(f"  {e['robot']} {e['kind']} {e['begin'] - started:.1f}-{e['end'] - started:.1f} s: "
+                  + "; ".join(f"{t:.1f} s {st} ({err})" for t, (st, err, _) in seen[:12]))
         for s in streams:
             s["sock"].close()
     finally:

@@ -80,7 +80,8 @@ ClassroomRobot::Stopped ClassroomRobot::stop_and_wait(std::chrono::milliseconds 
 
 void ClassroomRobot::restart_if_running() {
   // New settings take effect at once: the running experiment ends (motors stopped) and
-  // starts again with them.
+  // starts again with them (a faulted robot waiting to try again tries at once).
+  ++settings_version_;
   if (state_ == RobotState::Running) stop_run_ = SIGUSR1;
   changed_.notify_all();
 }
@@ -183,15 +184,24 @@ void ClassroomRobot::run() {
         s = settings_;
         state_ = RobotState::Running;
         motors_stopped_ = false;
-        std::error_code ec;  // a log_dir that cannot be made: the writer says so, and tries again
-        std::filesystem::create_directories(log_dir_, ec);
-        csv_ = fmt::format("{}/{}-{:%Y%m%dT%H%M%S}.csv", log_dir_, s.name, fmt::localtime(std::time(nullptr)));
         stop_run_ = 0;
         csv_error_.clear();
         metrics_.csv_ok = true;
       }
       changed_.notify_all();
-      auto writer = TelemetryWriter::open(csv_, [this](const TelemetryRow& row) {
+      // The run's file, named for the robot and the second; a second run in the same second
+      // (new settings, a retry) gets -2, -3, ... rather than the first one's file. The folder
+      // and the names are looked at without the lock (the API's threads take it).
+      std::error_code ec;  // a log_dir that cannot be made: the writer says so, and tries again
+      std::filesystem::create_directories(log_dir_, ec);
+      const auto stem = fmt::format("{}/{}-{:%Y%m%dT%H%M%S}", log_dir_, s.name, fmt::localtime(std::time(nullptr)));
+      std::string csv = stem + ".csv";
+      for (int n = 2; std::filesystem::exists(csv, ec) && n < 1000; ++n) csv = fmt::format("{}-{}.csv", stem, n);
+      {
+        std::lock_guard lock{mutex_};
+        csv_ = csv;
+      }
+      auto writer = TelemetryWriter::open(csv, [this](const TelemetryRow& row) {
         ++metrics_.cycles;
         metrics_.replies += row.replies;
         metrics_.skipped_deadlines += row.skipped;
@@ -235,48 +245,57 @@ void ClassroomRobot::run() {
         mode_note_ = e.mode_note();
         if (!e.rate_warning().empty()) last_error_ = "warning: " + e.rate_warning();
       });
+      // The run's end is published before the CSV is drained and synced (a slow disk must
+      // not hold a stop's answer), and without the lock while the writer finishes (its
+      // thread takes the lock for each row).
+      {
+        std::lock_guard lock{mutex_};
+        motors_stopped_ = report.motors_stopped;
+        if (report.signal == SIGUSR1) {
+          // new settings: run again at once, still running
+        } else if (report.signal != 0) {
+          state_ = RobotState::Stopped;
+          want_run_ = false;
+        } else if (report.ok) {
+          state_ = RobotState::Finished;
+          want_run_ = false;
+        } else {
+          last_error_ = report.failure;
+          ++metrics_.link_errors;
+          // A link that answers no more: open it again and resume.
+          link_lost = !report.motors_stopped;
+          state_ = link_lost ? RobotState::Reconnecting : RobotState::Faulted;
+        }
+      }
+      changed_.notify_all();
       (*writer)->finish();
       metrics_.csv_rows_lost += (*writer)->csv_counters().rows_lost;
+      if (report.signal != 0 || report.ok) continue;
+      log->warn("{}: {}", s.name, report.failure);
       std::unique_lock lock{mutex_};
-      motors_stopped_ = report.motors_stopped;
-      if (report.signal == SIGUSR1) continue;  // new settings: run again at once
-      if (report.signal != 0) {
-        state_ = RobotState::Stopped;
-        want_run_ = false;
-      } else if (report.ok) {
-        state_ = RobotState::Finished;
-        want_run_ = false;
-      } else {
-        last_error_ = report.failure;
-        ++metrics_.link_errors;
-        log->warn("{}: {}", s.name, report.failure);
-        // A link that answers no more: open it again and resume.
-        link_lost = !report.motors_stopped;
-        state_ = link_lost ? RobotState::Reconnecting : RobotState::Faulted;
-        if (link_lost) {
-          ++metrics_.reconnects;
-          // A link that dies soon after it was opened is not opened again at once: the
-          // backoff goes on doubling (a brick that accepts and then drops every connection
-          // must not be hammered); one that lived a while is opened again at once.
-          if (std::chrono::steady_clock::now() - connected_at < std::chrono::seconds{10}) {
-            changed_.notify_all();
-            changed_.wait_for(lock, backoff, [&] { return shutting_down_; });
-            backoff = std::min(backoff * 2, std::chrono::milliseconds{8000});
-          } else {
-            backoff = std::chrono::milliseconds{500};
-          }
+      if (link_lost) {
+        ++metrics_.reconnects;
+        // A link that dies soon after it was opened is not opened again at once: the
+        // backoff goes on doubling (a brick that accepts and then drops every connection
+        // must not be hammered); one that lived a while is opened again at once.
+        if (std::chrono::steady_clock::now() - connected_at < std::chrono::seconds{10}) {
+          changed_.wait_for(lock, backoff, [&] { return shutting_down_; });
+          backoff = std::min(backoff * 2, std::chrono::milliseconds{8000});
         } else {
-          // The brick answers (its motors stopped) but the run failed: faulted for a while,
-          // then the experiment is tried again (0.5 s doubling to 8 s while runs keep failing
-          // within a minute), until a stop.
-          ++metrics_.faulted_runs;
-          const auto ran = std::chrono::steady_clock::now() - run_began;
-          fault_backoff = ran > std::chrono::minutes{1} ? std::chrono::milliseconds{500}
-                                                        : std::min(fault_backoff * 2, std::chrono::milliseconds{8000});
-          changed_.notify_all();
-          changed_.wait_for(lock, fault_backoff, [&] { return shutting_down_ || !want_run_; });
-          if (!want_run_ && !shutting_down_) state_ = RobotState::Stopped;
+          backoff = std::chrono::milliseconds{500};
         }
+      } else {
+        // The brick answers (its motors stopped) but the run failed: faulted for a while,
+        // then the experiment is tried again (0.5 s doubling to 8 s while runs keep failing
+        // within a minute), at once on new settings, not after a stop.
+        ++metrics_.faulted_runs;
+        const auto ran = std::chrono::steady_clock::now() - run_began;
+        fault_backoff = ran > std::chrono::minutes{1} ? std::chrono::milliseconds{500}
+                                                      : std::min(fault_backoff * 2, std::chrono::milliseconds{8000});
+        const auto version = settings_version_;
+        changed_.wait_for(lock, fault_backoff,
+                          [&] { return shutting_down_ || !want_run_ || settings_version_ != version; });
+        if (!want_run_ && !shutting_down_) state_ = RobotState::Stopped;
       }
     }
   }

@@ -141,6 +141,7 @@ class ClassroomRobot {
   std::string mode_note_;
   std::string csv_error_;
   bool want_run_ = false;
+  std::uint64_t settings_version_ = 0;  // bumped by every new setting
   bool shutting_down_ = false;
   std::atomic<int> stop_run_{0};
   std::atomic<int> viewers_{0};

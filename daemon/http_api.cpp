@@ -135,9 +135,11 @@ std::optional<json> object_body(const httplib::Request& req, httplib::Response& 
 
 // The methods a path of the API takes, or nullptr for a path that is not the API's.
 const char* allowed_methods(const std::string& path) {
-  static const std::regex gets{R"(/api/robots(/[^/]+(/telemetry)?)?|/metrics|/)"};
+  static const std::regex gets{R"(/api/robots(/[^/]+)?|/metrics|/)"};
+  static const std::regex streams{R"(/api/robots/[^/]+/telemetry)"};
   static const std::regex posts{R"(/api/robots/[^/]+/(start|stop|setpoint|gains))"};
   if (std::regex_match(path, gets)) return "GET, HEAD";
+  if (std::regex_match(path, streams)) return "GET";
   if (std::regex_match(path, posts)) return "POST";
   return nullptr;
 }

@@ -83,7 +83,7 @@ RequestExtent fail(int status, std::string why) {
 }
 
 // Where a chunked body ends (RFC 9112 7.1), from `at`: its length, 0 if incomplete, or an error.
-RequestExtent chunked_extent(std::string_view b, std::size_t at, std::size_t max_body) {
+RequestExtent chunked_extent(std::string_view b, std::size_t at, std::size_t max_body, std::size_t max_trailers) {
   std::size_t body = 0;
   for (;;) {
     const auto eol = b.find("\r\n", at);
@@ -103,10 +103,16 @@ RequestExtent chunked_extent(std::string_view b, std::size_t at, std::size_t max
     }
     at = eol + 2;
     if (size == 0) {
-      // Trailer fields, then an empty line.
+      // Trailer fields, then an empty line; counted against the head's limit.
+      const std::size_t trailers_from = at;
       for (;;) {
         const auto end = b.find("\r\n", at);
-        if (end == std::string_view::npos) return {};
+        if (end == std::string_view::npos || end - trailers_from > max_trailers) {
+          if ((end == std::string_view::npos ? b.size() : end) - trailers_from > max_trailers) {
+            return fail(431, "chunked trailers over the head's limit");
+          }
+          return {};
+        }
         const bool empty = end == at;
         at = end + 2;
         if (empty) break;
@@ -150,6 +156,8 @@ RequestExtent request_extent(std::string_view b, std::size_t max_head, std::size
     auto nl = head.find('\n', pos);
     if (nl == std::string_view::npos) nl = head.size();
     std::string_view line = head.substr(pos, nl - pos);
+    // Every line ends in CRLF (the last one's CR is the head's terminator's).
+    if (nl < head.size() && (line.empty() || line.back() != '\r')) return fail(400, "header lines end in CRLF");
     if (!line.empty() && line.back() == '\r') line.remove_suffix(1);
     pos = nl + 1;
     if (first) {
@@ -177,12 +185,14 @@ RequestExtent request_extent(std::string_view b, std::size_t max_head, std::size
     if (line.front() == ' ' || line.front() == '\t') return fail(400, "folded header lines are not accepted");
     const auto colon = line.find(':');
     if (colon == std::string_view::npos || colon == 0) return fail(400, "a header line without a name");
+    if (line[colon - 1] == ' ' || line[colon - 1] == '\t') return fail(400, "whitespace before a header's colon");
     auto name = lower(trim(line.substr(0, colon)));
     auto value = std::string{trim(line.substr(colon + 1))};
     if (name == "content-length") {
       if (lengths++ > 0 && value != content_length) return fail(400, "two different Content-Length headers");
       content_length = value;
     } else if (name == "transfer-encoding") {
+      if (!transfer_encoding.empty()) return fail(400, "two Transfer-Encoding headers");
       transfer_encoding = lower(value);
     }
     x.head.headers.emplace_back(std::move(name), std::move(value));
@@ -191,7 +201,7 @@ RequestExtent request_extent(std::string_view b, std::size_t max_head, std::size
   if (!transfer_encoding.empty()) {
     if (lengths > 0) return fail(400, "both Content-Length and Transfer-Encoding");
     if (transfer_encoding != "chunked") return fail(400, "Transfer-Encoding other than chunked");
-    auto c = chunked_extent(b, body_start, max_body);
+    auto c = chunked_extent(b, body_start, max_body, max_head);
     c.head = std::move(x.head);
     return c;
   }
@@ -277,7 +287,8 @@ struct Connection {
   std::string in, out;
   std::size_t out_at = 0;
   bool close_after_write = false;
-  bool tls_read_wants_write = false, tls_write_wants_read = false;
+  bool tls_read_wants_write = false, tls_write_wants_read = false, tls_failed = false;
+  bool peer_closed = false;  // the client half-closed after its request: answer it, then close
   Clock::time_point request_began{}, last_progress{};
   std::unique_ptr<EventStream> stream;
   std::uint32_t interest = 0;
@@ -377,13 +388,14 @@ struct HttpServer::Impl {
       return errno == EAGAIN || errno == EWOULDBLOCK || errno == EINTR ? -1 : -2;
     }
     c.tls_read_wants_write = false;
+    ERR_clear_error();  // OpenSSL's error queue is per thread: another connection's entry must not be read as ours
     const int r = SSL_read(c.ssl, buf, static_cast<int>(n));
     if (r > 0) return r;
     switch (SSL_get_error(c.ssl, r)) {
       case SSL_ERROR_WANT_READ: return -1;
       case SSL_ERROR_WANT_WRITE: c.tls_read_wants_write = true; return -1;
       case SSL_ERROR_ZERO_RETURN: return 0;
-      default: ERR_clear_error(); return -2;
+      default: ERR_clear_error(); c.tls_failed = true; return -2;
     }
   }
   ssize_t io_write(Connection& c, const char* buf, std::size_t n) {
@@ -393,17 +405,19 @@ struct HttpServer::Impl {
       return errno == EAGAIN || errno == EWOULDBLOCK || errno == EINTR ? -1 : -2;
     }
     c.tls_write_wants_read = false;
+    ERR_clear_error();
     const int r = SSL_write(c.ssl, buf, static_cast<int>(n));
     if (r > 0) return r;
     switch (SSL_get_error(c.ssl, r)) {
       case SSL_ERROR_WANT_WRITE: return -1;
       case SSL_ERROR_WANT_READ: c.tls_write_wants_read = true; return -1;
-      default: ERR_clear_error(); return -2;
+      default: ERR_clear_error(); c.tls_failed = true; return -2;
     }
   }
 
   void set_interest(Connection& c) {
     std::uint32_t want = 0;
+    if (c.state == State::Working) c.tls_read_wants_write = c.tls_write_wants_read = false;
     if (c.state == State::Reading || c.state == State::Streaming || c.tls_write_wants_read) want |= EPOLLIN;
     if (c.pending() > 0 || c.tls_read_wants_write) want |= EPOLLOUT;
     if (want == c.interest) return;
@@ -419,9 +433,12 @@ struct HttpServer::Impl {
     if (count) self.counters_.connections.fetch_sub(1, std::memory_order_relaxed);
     c.stream.reset();
     if (c.ssl) {
-      SSL_shutdown(c.ssl);  // one close_notify, not waited for
+      // One close_notify, not waited for, and only on a session that is up and sound.
+      if (!c.tls_failed && SSL_is_init_finished(c.ssl)) SSL_shutdown(c.ssl);
+      ERR_clear_error();
       SSL_free(c.ssl);
     }
+    if (listen_paused) resume_accepting();
     ::epoll_ctl(epoll_fd, EPOLL_CTL_DEL, c.fd, nullptr);
     ::close(c.fd);
   }
@@ -457,6 +474,11 @@ struct HttpServer::Impl {
     for (;;) {
       const auto n = io_read(c, buf, sizeof buf);
       if (n == -1) return true;
+      if (n == 0 && c.state == State::Reading && !c.in.empty()) {
+        // Half-closed after a request (shutdown(SHUT_WR), nc -N): answered, then closed.
+        c.peer_closed = true;
+        return true;
+      }
       if (n <= 0) return false;
       if (c.state == State::Streaming) {
         // A stream's client has nothing more to say: what it sends is read and dropped,
@@ -465,8 +487,12 @@ struct HttpServer::Impl {
       }
       if (c.in.empty()) c.request_began = Clock::now();
       c.in.append(buf, static_cast<std::size_t>(n));
-      // Past a whole request's limits the extent check answers; stop reading more than that.
-      if (c.in.size() > opt.max_head_bytes + opt.max_body_bytes + 65536) return true;
+      // More than a whole request's limits without its end: refused (a chunked body's
+      // trailers, or pipelined requests nobody reads the answers of).
+      if (c.in.size() > opt.max_head_bytes + opt.max_body_bytes + 65536) {
+        answer_and_close(c, 413, json_error("a request over the size limits"));
+        return true;
+      }
     }
   }
 
@@ -550,6 +576,10 @@ struct HttpServer::Impl {
       c.last_progress = Clock::now();
     }
     if (c.state == State::Reading) dispatch(c);
+    if (c.peer_closed) {
+      if (c.state == State::Reading) return false;  // nothing whole to answer
+      c.close_after_write = true;
+    }
     if (!flush(c)) return false;
     if (c.state == State::Responding && c.pending() == 0 && c.close_after_write) return false;
     if (c.state == State::Streaming && c.pending() == 0 && c.close_after_write) return false;
@@ -562,7 +592,12 @@ struct HttpServer::Impl {
       sockaddr_storage addr{};
       socklen_t len = sizeof addr;
       const int fd = ::accept4(listen_fd, reinterpret_cast<sockaddr*>(&addr), &len, SOCK_NONBLOCK | SOCK_CLOEXEC);
-      if (fd < 0) return;  // EAGAIN, or a connection gone before it was taken
+      if (fd < 0) {
+        // Out of descriptors: the listening socket stays readable, so it leaves the loop's
+        // interest until a connection closes (or a tick), instead of waking it for nothing.
+        if (errno == EMFILE || errno == ENFILE) pause_accepting();
+        return;  // else EAGAIN, or a connection gone before it was taken
+      }
       if (conns.size() >= opt.max_connections) {
         self.counters_.refused_connections.fetch_add(1, std::memory_order_relaxed);
         const auto r = loop_response(503, json_error("too many connections"), "Retry-After: 5\r\n");
@@ -598,6 +633,21 @@ struct HttpServer::Impl {
     }
   }
 
+  bool listen_paused = false;
+  void pause_accepting() {
+    if (listen_paused) return;
+    ::epoll_ctl(epoll_fd, EPOLL_CTL_DEL, listen_fd, nullptr);
+    listen_paused = true;
+    logging::get("daemon.http")->warn("out of file descriptors: new connections wait");
+  }
+  void resume_accepting() {
+    epoll_event ev{};
+    ev.events = EPOLLIN;
+    ev.data.fd = listen_fd;
+    ::epoll_ctl(epoll_fd, EPOLL_CTL_ADD, listen_fd, &ev);
+    listen_paused = false;
+  }
+
   void take_done() {
     std::vector<Done> finished;
     {
@@ -609,7 +659,7 @@ struct HttpServer::Impl {
       if (it == conns.end() || it->second->id != d.id) continue;
       auto& c = *it->second;
       c.out += d.response;
-      c.close_after_write = d.close;
+      c.close_after_write = d.close || c.peer_closed;
       c.state = State::Responding;
       c.last_progress = Clock::now();
       if (!pump(c)) close_conn(c.fd);
@@ -617,6 +667,7 @@ struct HttpServer::Impl {
   }
 
   void tick() {
+    if (listen_paused) resume_accepting();
     const auto now = Clock::now();
     const auto secs = [](double s) { return std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(s)); };
     std::vector<int> gone;
@@ -671,7 +722,10 @@ struct HttpServer::Impl {
           [[maybe_unused]] auto r = ::read(wake_fd, &v, sizeof v);
           take_done();
         } else if (auto it = conns.find(fd); it != conns.end()) {
-          if (!pump(*it->second)) close_conn(fd);
+          // An error or a reset is reported whatever the interest (level-triggered): a
+          // connection a worker holds is closed now (its answer is dropped by its id).
+          const bool broken = (events[i].events & (EPOLLERR | EPOLLHUP)) != 0 && it->second->state == State::Working;
+          if (broken || !pump(*it->second)) close_conn(fd);
         }
       }
     }

@@ -100,9 +100,9 @@ class HttpServer {
   bool tls() const;
 
  private:
+  HttpCounters counters_;  // before impl_: the loop's teardown still counts
   struct Impl;
   std::unique_ptr<Impl> impl_;
-  HttpCounters counters_;
 };
 
 // What a request's head says of its extent, from the bytes read so far: still incomplete,

@@ -226,9 +226,15 @@ const std::vector<TelemetryRow>& TelemetryWriter::finish() {
     futex_wake(wake_);
     if (thread_.joinable()) thread_.join();
     if (fd_ >= 0) {
-      ::fdatasync(fd_);
-      ::close(fd_);
+      // Where a delayed write fails (a full disk found at writeback, EIO), it is said here.
+      // (EINVAL, EROFS: a file that cannot be synced, a pipe or a device; nothing lost.)
+      int synced = ::fdatasync(fd_) == 0 ? 0 : errno;
+      if (synced == EINVAL || synced == EROFS) synced = 0;
+      const int closed = ::close(fd_) == 0 ? 0 : errno;
       fd_ = -1;
+      if (synced != 0 || closed != 0) {
+        csv_failed(fmt::format("cannot sync {}: {}", csv_path_, std::strerror(synced != 0 ? synced : closed)));
+      }
     }
     // Rows that never reached the file are lost now.
     rows_lost_.fetch_add(pending_rows_, std::memory_order_relaxed);
