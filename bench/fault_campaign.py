@@ -86,8 +86,8 @@ def bad_request(rng, robots):
     body = rng.choice(["", "{", "[1,2]", '{"target_deg": "north"}', '{"ge": 1e309}', "x" * rng.randint(0, 20000),
                        json.dumps({"waypoints": [[1, 2, 3]]}), '{"target_deg": 1e400}'])
     token = rng.choice([None, "wrong", TOKEN])
-    if token == TOKEN and method == "POST" and body in ("",) and path.endswith(("/stop", "/start")):
-        token = "wrong"  # a real stop: not a bad request
+    if token == TOKEN and method == "POST" and path.endswith(("/stop", "/start")):
+        token = "wrong"  # with the token, any body: a real stop or start, not a bad request
     if token == TOKEN and method == "POST" and path.endswith(("/setpoint", "/gains")) and body.startswith("x"):
         body = "{" + body  # broken JSON, never a valid one
     return method, path, body, token
