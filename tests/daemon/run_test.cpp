@@ -377,9 +377,26 @@ TEST(RunFailsafe, RepeatedTimeoutsStopTheMotors) {
   rig.expect_stopped();  // the command arrived; only its reply was late
 }
 
-TEST(RunFailsafe, AGarbledReplyStopsTheMotors) {
+// A garbled reply (no checksum in the protocol: it shows as a reply that does not decode)
+// costs its cycle, as a lost one does; the run goes on, and its end stops the motors.
+TEST(RunFailsafe, AGarbledReplyCostsItsCycleNotTheRun) {
   sim::FaultPlan f;
-  f.corrupt_rate = 0.2;
+  f.corrupt_rate = 0.05;
+  Rig rig{f};
+  ExperimentConfig cfg;
+  cfg.max_cycles = 200;
+  std::atomic<int> stop{0};
+  const auto report = run_rig(rig, cfg, stop);
+  EXPECT_TRUE(report.ok) << report.failure;
+  EXPECT_GT(report.timeouts, 0u);  // lost replies, garbled ones among them
+  rig.expect_stopped();
+}
+
+// Every reply garbled: the run fails and its end still stops the motors (the commands
+// arrive; only their replies are garbled).
+TEST(RunFailsafe, GarbledRepliesInARowStopTheMotors) {
+  sim::FaultPlan f;
+  f.corrupt_rate = 1.0;
   Rig rig{f};
   ExperimentConfig cfg;
   std::atomic<int> stop{0};
