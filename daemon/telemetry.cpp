@@ -85,6 +85,7 @@ std::string TelemetryWriter::open_csv() {
   if (fd_ < 0) return fmt::format("cannot write {}: {}", csv_path_, std::strerror(errno));
   header_written_ = false;
   committed_ = 0;
+  rows_in_file_ = 0;
   return write_pending();  // the header at least
 }
 
@@ -109,6 +110,17 @@ std::string TelemetryWriter::write_pending() {
     return 0;
   };
   std::size_t done = 0;
+  // A file deleted while written (its folder removed, a log rotation) would take the rows
+  // into an inode nobody can read: seen here, it is closed, its rows counted lost, and a new
+  // file is made at the same path on the next try.
+  if (struct stat st{}; fd_ >= 0 && ::fstat(fd_, &st) == 0 && st.st_nlink == 0) {
+    ::close(fd_);
+    fd_ = -1;
+    rows_lost_.fetch_add(rows_in_file_, std::memory_order_relaxed);
+    const auto lost = rows_in_file_;
+    rows_in_file_ = 0;
+    return fmt::format("{} was deleted while written ({} rows with it)", csv_path_, lost);
+  }
   if (!header_written_) {
     const std::string header = std::string{kTelemetryHeader} + "\n";
     if (const int e = put(header.data(), header.size(), done); e != 0) {
@@ -130,6 +142,7 @@ std::string TelemetryWriter::write_pending() {
   committed_ += whole;
   pending_.erase(0, whole);
   pending_rows_ -= rows;
+  rows_in_file_ += rows;
   rows_written_.fetch_add(rows, std::memory_order_relaxed);
   if (e != 0) {
     if (::ftruncate(fd_, static_cast<off_t>(committed_)) != 0) {}

@@ -108,7 +108,8 @@ class TelemetryWriter {
   // watches the rows decides how fresh they must be: the classroom service).
   using WakePolicy = std::function<double()>;
   // on_csv, if given, makes the CSV best effort (the classroom service: control does not
-  // stop for a disk): a file that cannot be opened or written does not fail the run; the
+  // stop for a disk): a file that cannot be opened or written, or is deleted while written
+  // (its rows then counted lost), does not fail the run; the
   // writer keeps the rows it could not write (up to kMaxPendingBytes, then counts the rest
   // as lost), tries again at most once a second, and calls on_csv(ok, message) from its
   // thread each time the file stops or resumes. Without it, a file that cannot be opened
@@ -165,6 +166,7 @@ class TelemetryWriter {
   std::string pending_;            // whole rows not yet in the file
   std::uint64_t pending_rows_ = 0;
   std::uint64_t committed_ = 0;    // bytes of whole rows in the file
+  std::uint64_t rows_in_file_ = 0; // rows in the file now open
   CsvStatus on_csv_;
   bool csv_ok_ = true;
   std::chrono::steady_clock::time_point retry_at_{};

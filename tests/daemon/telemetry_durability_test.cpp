@@ -188,6 +188,35 @@ TEST(TelemetryDurability, AnUnwritableFolderIsRetriedUntilItCanBeMade) {
   std::filesystem::remove_all(dir);
 }
 
+TEST(TelemetryDurability, AFileDeletedWhileWrittenIsMadeAgainAndItsRowsCountedLost) {
+  const auto dir = temp_dir("deleted");
+  const auto runs = dir / "runs";
+  const auto csv = (runs / "r.csv").string();
+  StatusLog log;
+  auto w = TelemetryWriter::open(csv, {}, false, [] { return 0.05; }, log.callback());
+  ASSERT_TRUE(w) << w.error();
+  std::uint64_t i = 0;
+  for (; i < 100; ++i) (*w)->push(row_at(i, 0.01));
+  ASSERT_TRUE(eventually([&] { return (*w)->csv_counters().rows_written >= 90; }));
+  const auto in_old_file = (*w)->csv_counters().rows_written;
+  std::filesystem::remove_all(runs);  // a teacher cleans up the folder mid-run
+  for (; log.size() < 2 && i < 100000; ++i) {
+    (*w)->push(row_at(i, 0.01));
+    std::this_thread::sleep_for(1ms);
+  }
+  (*w)->finish();
+  ASSERT_EQ(log.size(), 2u);
+  EXPECT_NE(log.calls[0].second.find("was deleted while written"), std::string::npos) << log.calls[0].second;
+  EXPECT_TRUE(log.calls[1].first);
+  // The new file: a header and every row from the one that found the deletion on.
+  const auto text = slurp(csv);
+  EXPECT_EQ(text.rfind("cycle,t_s,", 0), 0u);
+  const auto counters = (*w)->csv_counters();
+  EXPECT_GE(counters.rows_lost, in_old_file);  // the old file's rows (a batch may follow the count)
+  EXPECT_EQ(lines(text) - 1 + counters.rows_lost, i);  // none lost silently, none twice
+  std::filesystem::remove_all(dir);
+}
+
 TEST(TelemetryDurability, ATornTailIsMended) {
   const auto dir = temp_dir("torn");
   { std::ofstream{dir / "a.csv"} << "h\n1,2\n3,"; }
