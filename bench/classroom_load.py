@@ -19,42 +19,26 @@ Usage: bench/classroom_load.py BUILD_DIR [--robots 8 32 64] [--rate 20] [--secon
                                [--poll-ms 100] [--no-floor]
 """
 import argparse
-import glob
 import json
 import os
 import re
 import subprocess
 import tempfile
 import time
+
+from proc_stats import cpu_seconds, rss_mb, switches
 import urllib.request
 
 BUCKETS = ["0.5", "1", "2", "5", "10", "20", "50", "100", "+Inf"]
 
 
-def cpu_seconds(pid):
-    fields = open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
-def rss_mb(pid):
-    for line in open(f"/proc/{pid}/status"):
-        if line.startswith("VmRSS:"):
-            return int(line.split()[1]) / 1024
-    return 0.0
 
 
-def switches(pid):
-    v = iv = 0
-    for status in glob.glob(f"/proc/{pid}/task/*/status"):
-        try:
-            for line in open(status):
-                if line.startswith("voluntary_ctxt_switches:"):
-                    v += int(line.split()[1])
-                elif line.startswith("nonvoluntary_ctxt_switches:"):
-                    iv += int(line.split()[1])
-        except OSError:
-            pass  # a thread that ended meanwhile
-    return v, iv
+
+
+
 
 
 def metrics(base):

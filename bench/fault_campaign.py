@@ -25,12 +25,13 @@ import os
 import random
 import selectors
 import socket
-import statistics
 import subprocess
 import sys
 import tempfile
 import threading
 import time
+
+from proc_stats import pct, rss_mb
 
 TOKEN = "campaign-token"
 KINDS = ["drop", "delay_spike", "corrupt", "i2c_errors", "battery_sag", "sleep"]
@@ -45,18 +46,10 @@ SIGNS = {
 }
 
 
-def pct(values, p):
-    if not values:
-        return float("nan")
-    v = sorted(values)
-    return v[min(len(v) - 1, int(round(p / 100 * (len(v) - 1))))]
 
 
-def rss_mb(pid):
-    for line in open(f"/proc/{pid}/status"):
-        if line.startswith("VmRSS:"):
-            return int(line.split()[1]) / 1024
-    return 0.0
+
+
 
 
 class Api:

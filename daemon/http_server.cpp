@@ -27,6 +27,7 @@
 #include <unordered_map>
 
 #include "protocol/logging.hpp"
+#include "protocol/socket_connect.hpp"
 
 namespace nxtloop::daemon {
 
@@ -763,38 +764,10 @@ Result<int, std::string> HttpServer::bind(const std::string& host, int port) {
       return fmt::format("the TLS key {} does not match the certificate {}", m.opt.tls_key_file, m.opt.tls_cert_file);
     }
   }
-  addrinfo hints{};
-  hints.ai_family = AF_UNSPEC;
-  hints.ai_socktype = SOCK_STREAM;
-  hints.ai_flags = AI_PASSIVE | AI_NUMERICSERV;
-  addrinfo* found = nullptr;
-  const std::string service = std::to_string(port);
-  if (int e = ::getaddrinfo(host.empty() ? nullptr : host.c_str(), service.c_str(), &hints, &found); e != 0) {
-    return fmt::format("cannot listen on {}:{}: {}", host, port, ::gai_strerror(e));
-  }
-  std::string why = "no address";
-  for (auto* a = found; a != nullptr; a = a->ai_next) {
-    const int fd = ::socket(a->ai_family, a->ai_socktype | SOCK_NONBLOCK | SOCK_CLOEXEC, a->ai_protocol);
-    if (fd < 0) {
-      why = std::strerror(errno);
-      continue;
-    }
-    const int one = 1;
-    ::setsockopt(fd, SOL_SOCKET, SO_REUSEADDR, &one, sizeof one);
-    if (::bind(fd, a->ai_addr, a->ai_addrlen) == 0 && ::listen(fd, 512) == 0) {
-      m.listen_fd = fd;
-      break;
-    }
-    why = std::strerror(errno);
-    ::close(fd);
-  }
-  ::freeaddrinfo(found);
-  if (m.listen_fd < 0) return fmt::format("cannot listen on {}:{}: {}", host, port, why);
-  sockaddr_storage addr{};
-  socklen_t len = sizeof addr;
-  ::getsockname(m.listen_fd, reinterpret_cast<sockaddr*>(&addr), &len);
-  const int bound = addr.ss_family == AF_INET6 ? ntohs(reinterpret_cast<sockaddr_in6*>(&addr)->sin6_port)
-                                               : ntohs(reinterpret_cast<sockaddr_in*>(&addr)->sin_port);
+  auto listening = protocol::listen_tcp(host, static_cast<std::uint16_t>(port), 512);
+  if (!listening) return listening.error();
+  m.listen_fd = listening->fd.release();
+  const int bound = listening->port;
   m.epoll_fd = ::epoll_create1(EPOLL_CLOEXEC);
   m.wake_fd = ::eventfd(0, EFD_NONBLOCK | EFD_CLOEXEC);
   for (int fd : {m.listen_fd, m.wake_fd}) {

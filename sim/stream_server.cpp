@@ -1,6 +1,8 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
 #include "sim/stream_server.hpp"
 
+#include "protocol/socket_connect.hpp"
+
 #include <arpa/inet.h>
 #include <fcntl.h>
 #include <fmt/format.h>
@@ -66,38 +68,18 @@ PtyEndpoint::~PtyEndpoint() {
 }
 
 Result<TcpEndpoint, std::string> TcpEndpoint::listen(const std::string& host, std::uint16_t port) {
-  addrinfo hints{};
-  hints.ai_family = AF_UNSPEC;
-  hints.ai_socktype = SOCK_STREAM;
-  hints.ai_flags = AI_PASSIVE | AI_NUMERICSERV;
-  addrinfo* found = nullptr;
-  const std::string service = std::to_string(port);
-  if (const int rc = ::getaddrinfo(host.c_str(), service.c_str(), &hints, &found); rc != 0) {
-    return fmt::format("cannot resolve {}: {}", host, ::gai_strerror(rc));
-  }
-  std::unique_ptr<addrinfo, decltype(&::freeaddrinfo)> list{found, &::freeaddrinfo};
+  auto listening = protocol::listen_tcp(host, port, 4);
+  if (!listening) return listening.error();
   TcpEndpoint t;
-  t.fd_.reset(::socket(found->ai_family, found->ai_socktype | SOCK_CLOEXEC | SOCK_NONBLOCK, 0));
-  const int one = 1;
-  ::setsockopt(t.fd_.get(), SOL_SOCKET, SO_REUSEADDR, &one, sizeof one);
-  if (!t.fd_.valid() || ::bind(t.fd_.get(), found->ai_addr, found->ai_addrlen) != 0 ||
-      ::listen(t.fd_.get(), 4) != 0) {
-    return fmt::format("cannot listen on {}:{}: {}", host, port, std::strerror(errno));
-  }
-  sockaddr_storage ss{};
-  socklen_t len = sizeof ss;
-  ::getsockname(t.fd_.get(), reinterpret_cast<sockaddr*>(&ss), &len);
+  t.fd_ = std::move(listening->fd);
+  const sockaddr_storage& ss = listening->address;
   char name[INET6_ADDRSTRLEN] = {};
-  std::uint16_t bound = 0;
+  const std::uint16_t bound = listening->port;
   if (ss.ss_family == AF_INET6) {
-    const auto* a = reinterpret_cast<sockaddr_in6*>(&ss);
-    ::inet_ntop(AF_INET6, &a->sin6_addr, name, sizeof name);
-    bound = ntohs(a->sin6_port);
+    ::inet_ntop(AF_INET6, &reinterpret_cast<const sockaddr_in6*>(&ss)->sin6_addr, name, sizeof name);
     t.address_ = fmt::format("[{}]:{}", name, bound);
   } else {
-    const auto* a = reinterpret_cast<sockaddr_in*>(&ss);
-    ::inet_ntop(AF_INET, &a->sin_addr, name, sizeof name);
-    bound = ntohs(a->sin_port);
+    ::inet_ntop(AF_INET, &reinterpret_cast<const sockaddr_in*>(&ss)->sin_addr, name, sizeof name);
     t.address_ = fmt::format("{}:{}", name, bound);
   }
   return t;
