@@ -133,5 +133,6 @@ target_link_libraries(http_server_tests PRIVATE PkgConfig::HTTPLIB)
 
 # The dashboard in headless Chromium.
 nxtloop_test(dashboard_tests daemon/dashboard_chromium_test.cpp)
+target_link_libraries(dashboard_tests PRIVATE PkgConfig::HTTPLIB nlohmann_json::nlohmann_json)
 target_compile_definitions(dashboard_tests PRIVATE NXTLOOPD_BIN="$<TARGET_FILE:nxtloopd>")
 add_dependencies(dashboard_tests nxtloopd)

@@ -2,6 +2,10 @@
 // The dashboard in a real headless browser (Debian's chromium): every robot appears and its
 // plots update.
 #include <gtest/gtest.h>
+#include <httplib.h>
+
+#include <nlohmann/json.hpp>
+#include <thread>
 #include <unistd.h>
 
 #include <filesystem>
@@ -31,6 +35,20 @@ TEST(DashboardChromium, EveryRobotAppearsAndItsPlotsUpdate) {
   ASSERT_TRUE(ready.has_value());
   ASSERT_EQ(ready->rfind("ready http://127.0.0.1:", 0), 0u) << *ready;
   const std::string url = ready->substr(6, ready->find(' ', 6) - 6);
+  // Chromium's virtual time runs ahead of the real one: the page is opened once both robots
+  // have sent telemetry (their link probe done), so that its 4 virtual seconds see rows come.
+  {
+    httplib::Client api{"127.0.0.1", std::stoi(url.substr(url.rfind(':') + 1))};
+    bool flowing = false;
+    for (int i = 0; i < 500 && !flowing; ++i) {
+      if (auto res = api.Get("/api/robots"); res && res->status == 200) {
+        const auto all = nlohmann::json::parse(res->body, nullptr, false);
+        flowing = all.is_array() && all.size() == 2 && all[0]["telemetry"].is_object() && all[1]["telemetry"].is_object();
+      }
+      if (!flowing) std::this_thread::sleep_for(20ms);
+    }
+    ASSERT_TRUE(flowing) << "the robots sent no telemetry";
+  }
   ChildProcess browser{{chromium, "--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
                         "--disable-component-update", "--disable-sync", "--no-first-run", "--disable-quic",
                         "--user-data-dir=" + (dir / "profile").string(), "--virtual-time-budget=4000", "--dump-dom", url}};
