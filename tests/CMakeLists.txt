@@ -132,7 +132,7 @@ set_tests_properties(FaultCampaign.Short PROPERTIES TIMEOUT 240)
 target_link_libraries(http_server_tests PRIVATE PkgConfig::HTTPLIB)
 
 # The dashboard in headless Chromium.
-nxtloop_test(dashboard_tests daemon/dashboard_chromium_test.cpp)
+nxtloop_test(dashboard_tests daemon/dashboard_chromium_test.cpp support/headless_chromium.cpp)
 target_link_libraries(dashboard_tests PRIVATE PkgConfig::HTTPLIB nlohmann_json::nlohmann_json)
 target_compile_definitions(dashboard_tests PRIVATE NXTLOOPD_BIN="$<TARGET_FILE:nxtloopd>")
 add_dependencies(dashboard_tests nxtloopd)

@@ -11,19 +11,19 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
-#include <regex>
 
 #include "tests/support/child_process.hpp"
+#include "tests/support/headless_chromium.hpp"
 
 namespace nxtloop::daemon {
 namespace {
 
 using namespace std::chrono_literals;
 using testing::ChildProcess;
+using testing::HeadlessChromium;
 
 TEST(DashboardChromium, EveryRobotAppearsAndItsPlotsUpdate) {
-  const char* chromium = "/usr/bin/chromium";
-  if (::access(chromium, X_OK) != 0) GTEST_SKIP() << "chromium is not installed (scripts/setup installs it)";
+  if (!HeadlessChromium::installed()) GTEST_SKIP() << "chromium is not installed (scripts/setup installs it)";
   const auto dir = std::filesystem::temp_directory_path() / ("nxtloop-dashboard-" + std::to_string(::getpid()));
   std::filesystem::create_directories(dir);
   const auto config = dir / "classroom.toml";
@@ -35,8 +35,7 @@ TEST(DashboardChromium, EveryRobotAppearsAndItsPlotsUpdate) {
   ASSERT_TRUE(ready.has_value());
   ASSERT_EQ(ready->rfind("ready http://127.0.0.1:", 0), 0u) << *ready;
   const std::string url = ready->substr(6, ready->find(' ', 6) - 6);
-  // Chromium's virtual time runs ahead of the real one: the page is opened once both robots
-  // have sent telemetry (their link probe done), so that its 4 virtual seconds see rows come.
+  // The page is opened once both robots send telemetry (their link probe done).
   {
     httplib::Client api{"127.0.0.1", std::stoi(url.substr(url.rfind(':') + 1))};
     bool flowing = false;
@@ -49,22 +48,35 @@ TEST(DashboardChromium, EveryRobotAppearsAndItsPlotsUpdate) {
     }
     ASSERT_TRUE(flowing) << "the robots sent no telemetry";
   }
-  ChildProcess browser{{chromium, "--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-                        "--disable-component-update", "--disable-sync", "--no-first-run", "--disable-quic",
-                        "--user-data-dir=" + (dir / "profile").string(), "--virtual-time-budget=4000", "--dump-dom", url}};
-  std::string dom;
-  while (auto line = browser.read_line(60s)) dom += *line + "\n";
-  EXPECT_EQ(browser.wait(30s), 0);
-  const std::regex panel{R"re(<section class="robot" data-name="(\w+)" data-points="(\d+)" data-state="(\w+)")re"};
+  // The page is read while it runs, on the real clock, until each robot's plots have
+  // received telemetry more than once (or 30 s pass).
+  HeadlessChromium browser{(dir / "profile").string()};
+  ASSERT_TRUE(browser.started()) << browser.error();
+  const auto tab = browser.open(url, 30s);
+  ASSERT_TRUE(tab.has_value()) << browser.error();
+  const std::string panels =
+      "[...document.querySelectorAll('section.robot')].map(s => ({name: s.dataset.name, points: Number(s.dataset.points),"
+      " state: s.dataset.state, uplot: s.querySelector('.uplot') !== null}))";
+  const auto shown = browser.wait_for(
+      *tab, panels,
+      [](const nlohmann::json& v) {
+        if (!v.is_array() || v.size() != 2) return false;
+        for (const auto& p : v)
+          if (p["points"].get<int>() < 3) return false;
+        return true;
+      },
+      30s);
+  ASSERT_TRUE(shown.is_array()) << browser.error();
   std::map<std::string, int> points;
-  for (auto it = std::sregex_iterator(dom.begin(), dom.end(), panel); it != std::sregex_iterator(); ++it) {
-    points[(*it)[1]] = std::stoi((*it)[2]);
-    EXPECT_EQ((*it)[3], "running");
+  for (const auto& p : shown) {
+    points[p["name"].get<std::string>()] = p["points"].get<int>();
+    EXPECT_EQ(p["state"], "running") << p.dump();
+    EXPECT_TRUE(p["uplot"].get<bool>()) << p.dump();  // drawn by uPlot
   }
-  ASSERT_EQ(points.size(), 2u) << dom.substr(0, 2000);
-  EXPECT_GE(points["alpha"], 3);  // the plots received telemetry more than once
-  EXPECT_GE(points["beta"], 3);
-  EXPECT_NE(dom.find("uplot"), std::string::npos);  // drawn by uPlot
+  ASSERT_EQ(points.size(), 2u) << shown.dump();
+  EXPECT_GE(points["alpha"], 3) << shown.dump();  // the plots received telemetry more than once
+  EXPECT_GE(points["beta"], 3) << shown.dump();
+  EXPECT_EQ(browser.close(), 0);
   daemon.terminate();
   std::filesystem::remove_all(dir);
 }
