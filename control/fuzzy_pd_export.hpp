@@ -10,11 +10,14 @@
 
 namespace nxtloop::control {
 
-// The engine maps raw e and r: the gains Ge and Gr scale the inputs in the caller, Gu the
-// output; the text holds the controller on the scaled universe [-L, L] with output
-// singletons -H, 0, +H, and names the gains in a comment.
+// The whole controller u* = Gu FPD(Ge e, Gr r) on the raw inputs, as nxtloop's loop feeds a
+// controller file (control/controller.hpp): inputs `error` and `rate` with their ramps at
+// +-L/Ge and +-L/Gr, output `u` with singletons -Gu H, 0, +Gu H; the gains are also named in
+// a comment. Loaded back with `--controller`, it gives the built-in controller's command.
 std::string to_fll(const FuzzyPdParams& p);
 std::string to_fis(const FuzzyPdParams& p);
+// Null when the parameters can be written so, else why not (Ge and Gr must be positive).
+const char* unexportable(const FuzzyPdParams& p);
 
 // How far out the .fis trapezoids put their far shoulders, in units of L: the .fis
 // controller equals the ramps for |E|, |R| up to this many times L.

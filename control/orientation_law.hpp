@@ -73,7 +73,8 @@ struct OrientationOutput {
   double error_deg = 0.0;
   double predicted_error_deg = 0.0;  // what the controller was fed (= error_deg, paper law)
   double rate = 0.0;
-  double u = 0.0;  // after the clamp
+  double u_ctl = 0.0;  // the controller's answer, before the law's limits
+  double u = 0.0;      // after them
   double power_left = 0.0;
   double power_right = 0.0;
 };
@@ -84,7 +85,7 @@ class OrientationLaw {
   OrientationLaw(OrientationParams params, Controller controller) noexcept
       : p_(params), controller_(std::move(controller)) {}
   explicit OrientationLaw(OrientationParams params = {}) noexcept
-    requires std::is_same_v<Controller, FuzzyPd>
+    requires std::is_constructible_v<Controller, const FuzzyPdParams&>
       : p_(params), controller_(params.fuzzy) {}
 
   void set_target(double heading_deg) noexcept { target_ = wrap360(heading_deg); }
@@ -93,6 +94,7 @@ class OrientationLaw {
     e_prev_.reset();
     t_prev_.reset();
     t_effect_prev_.reset();
+    if constexpr (requires { controller_.reset(); }) controller_.reset();
     rate_ = 0.0;
     sample_interval_ = 0.0;
   }
@@ -103,7 +105,8 @@ class OrientationLaw {
     o.rate = e_prev_ ? error_rate(o.error_deg, *e_prev_, p_.rate_unit, p_.period_s) : 0.0;
     e_prev_ = o.error_deg;
     o.predicted_error_deg = o.error_deg;
-    o.u = std::clamp(controller_(o.error_deg, o.rate), -p_.p_max, p_.p_max);
+    o.u_ctl = controller_(o.error_deg, o.rate);
+    o.u = std::clamp(o.u_ctl, -p_.p_max, p_.p_max);
     o.power_left = o.u;
     o.power_right = -o.u;
     return o;
@@ -135,7 +138,8 @@ class OrientationLaw {
     const double commands = t_effect_prev_ ? t_effect_s - *t_effect_prev_ : p_.period_s;
     const double hold = std::clamp(std::max(commands, sample_interval_), 0.005, 0.5);
     t_effect_prev_ = t_effect_s;
-    double u = controller_(o.predicted_error_deg, o.rate);
+    o.u_ctl = controller_(o.predicted_error_deg, o.rate);
+    double u = o.u_ctl;
     if (std::signbit(u) == std::signbit(o.predicted_error_deg)) {
       // Toward the target: at most the share of the predicted error that one hold covers.
       // (A command against the motion, a brake, is never limited.)

@@ -42,6 +42,7 @@ struct PathOutput {
   double distance_m = 0.0;
   double error_deg = 0.0;
   double rate = 0.0;
+  double u_ctl = 0.0;  // the controller's answer, before the clamp to +-L
   double w_deg_s = 0.0;
   double v_m_s = 0.0;
   WheelSpeeds wheels;
@@ -55,7 +56,7 @@ class PathTracker {
  public:
   PathTracker(PathParams params, Controller controller) : p_(params), controller_(std::move(controller)) {}
   explicit PathTracker(PathParams params = {})
-    requires std::is_same_v<Controller, FuzzyPd>
+    requires std::is_constructible_v<Controller, const FuzzyPdParams&>
       : p_(params), controller_(params.fuzzy) {}
 
   void set_waypoints(std::span<const Eigen::Vector2d> waypoints) {
@@ -85,7 +86,8 @@ class PathTracker {
     o.error_deg = wrap180(rad_to_deg(std::atan2(d.y(), d.x()) - pose.theta_rad));
     o.rate = e_prev_ ? error_rate(o.error_deg, *e_prev_, p_.rate_unit, p_.period_s) : 0.0;
     e_prev_ = o.error_deg;
-    o.w_deg_s = std::clamp(controller_(o.error_deg, o.rate), -p_.fuzzy.L, p_.fuzzy.L);
+    o.u_ctl = controller_(o.error_deg, o.rate);
+    o.w_deg_s = std::clamp(o.u_ctl, -p_.fuzzy.L, p_.fuzzy.L);
     o.v_m_s = std::min(p_.kp * o.distance_m, p_.v_max_m_s);
     o.wheels = wheel_speeds(o.v_m_s, o.w_deg_s, p_.wheel_radius_m, p_.wheel_separation_m);
     o.power_left = wheel_power(o.wheels.left_rad_s, p_.mixing);

@@ -4,6 +4,7 @@ add_library(nxtloop_daemon STATIC
   brick_connection.cpp
   classroom_config.cpp
   classroom_robot.cpp
+  controller_choice.cpp
   experiment.cpp
   fuzzy_commands.cpp
   helper_command.cpp
@@ -22,7 +23,7 @@ find_package(nlohmann_json REQUIRED)
 find_package(tomlplusplus REQUIRED)
 pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
 find_package(OpenSSL REQUIRED)
-target_link_libraries(nxtloop_daemon PUBLIC nxtloop_protocol nxtloop_control nxtloop_sim
+target_link_libraries(nxtloop_daemon PUBLIC nxtloop_protocol nxtloop_control nxtloop_fuzzylite nxtloop_sim
   PRIVATE nxtloop_warnings tomlplusplus::tomlplusplus nlohmann_json::nlohmann_json PkgConfig::HTTPLIB
   OpenSSL::SSL)
 

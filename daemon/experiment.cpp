@@ -27,6 +27,25 @@ Result<void> send_held(BrickClient& client, Sends&& sends) {
   return released;
 }
 
+// The law's controller: the fuzzy PD with the law's gains, the PID (its gains, or the fuzzy
+// PD's linear equivalent; clamped where the law clamps), or a clone of the loaded file.
+control::AnyController make_controller(const ControllerChoice& c, const control::FuzzyPdParams& fuzzy,
+                                       double out_limit) {
+  switch (c.kind) {
+    case ControllerKind::Pid: {
+      auto pid = control::linear_equivalent(fuzzy, out_limit);
+      if (c.pid) pid.kp = (*c.pid)[0], pid.ki = (*c.pid)[1], pid.kd = (*c.pid)[2];
+      return control::AnyController{std::make_unique<control::PidController>(pid)};
+    }
+    case ControllerKind::Fll:
+    case ControllerKind::Fis:
+      if (c.file) return control::AnyController{c.file->clone()};
+      break;
+    case ControllerKind::FuzzyPd: break;
+  }
+  return control::AnyController{std::make_unique<control::FuzzyPdController>(fuzzy)};
+}
+
 }  // namespace
 
 Experiment::Experiment(BrickClient& client, Clock& clock, ExperimentConfig config)
@@ -44,23 +63,33 @@ Experiment::Experiment(BrickClient& client, Clock& clock, ExperimentConfig confi
   build_laws();
 }
 
+control::FuzzyPdParams law_fuzzy_params(const ExperimentConfig& c, ExperimentKind kind) {
+  auto f = kind == ExperimentKind::Orientation ? c.orientation.fuzzy : c.path.fuzzy;
+  if (c.law == ControlLaw::Compensated && !c.gains_given) {
+    if (kind == ExperimentKind::Orientation) {
+      const auto d = control::compensated_orientation_params().fuzzy;
+      f.Ge = d.Ge, f.Gr = d.Gr, f.Gu = d.Gu;
+    } else {
+      // The path law keeps the paper's gains, its rate gain converted from per sample at
+      // 100 Hz to per second (Gr_s = Gr * 0.01 s).
+      f.Gr = control::rate_gain_per_second(f.Gr, 0.01);
+    }
+  }
+  return f;
+}
+
 void Experiment::build_laws() {
   auto o = config_.orientation;
   auto p = config_.path;
   o.period_s = p.period_s = config_.period_s();
+  o.fuzzy = law_fuzzy_params(config_, ExperimentKind::Orientation);
+  p.fuzzy = law_fuzzy_params(config_, ExperimentKind::Path);
   if (config_.law == ControlLaw::Compensated) {
     // Rates per second from the samples' own times (control/README.md section 6).
-    if (!config_.gains_given) {
-      const auto d = control::compensated_orientation_params().fuzzy;
-      o.fuzzy.Ge = d.Ge, o.fuzzy.Gr = d.Gr, o.fuzzy.Gu = d.Gu;
-      // The path law keeps the paper's gains, its rate gain converted from per sample at
-      // 100 Hz to per second (Gr_s = Gr * 0.01 s).
-      p.fuzzy.Gr = control::rate_gain_per_second(p.fuzzy.Gr, 0.01);
-    }
     o.rate_unit = p.rate_unit = control::RateUnit::PerSecond;
   }
-  orientation_ = control::OrientationLaw<>(o);
-  tracker_ = control::PathTracker<>(p);
+  orientation_ = control::OrientationLaw<control::AnyController>(o, make_controller(config_.controller, o.fuzzy, o.p_max));
+  tracker_ = control::PathTracker<control::AnyController>(p, make_controller(config_.controller, p.fuzzy, p.fuzzy.L));
   orientation_.set_target(config_.target_deg);
   tracker_.set_waypoints(config_.waypoints);
   keepalive_every_ = std::max<std::uint64_t>(1, static_cast<std::uint64_t>(config_.keepalive_every_s * config_.rate_hz));
@@ -294,6 +323,8 @@ Result<void> Experiment::orientation_cycle(TelemetryRow& row) {
   row.error_deg = o.error_deg;
   row.rate = o.rate;
   row.u = o.u;
+  row.error_in_deg = o.predicted_error_deg;
+  row.u_ctl = o.u_ctl;
   row.power_a = std::lround(o.power_left);
   row.power_b = std::lround(o.power_right);
   return send_held(client_, [&]() -> Result<void> {
@@ -366,6 +397,8 @@ std::pair<double, double> Experiment::path_law(TelemetryRow& row) {
   row.error_deg = o.finished ? 0.0 : o.error_deg;
   row.rate = o.rate;
   row.u = o.w_deg_s;
+  row.error_in_deg = o.finished ? kNotMeasured : o.error_deg;
+  row.u_ctl = o.finished ? kNotMeasured : o.u_ctl;
   row.power_a = std::lround(o.power_left);
   row.power_b = std::lround(o.power_right);
   if (o.finished) {
@@ -597,6 +630,8 @@ Result<void> Experiment::helper_cycle(TelemetryRow& row) {
     row.error_deg = o.error_deg;
     row.rate = o.rate;
     row.u = o.u;
+    row.error_in_deg = o.predicted_error_deg;
+    row.u_ctl = o.u_ctl;
     row.tacho_a = sample.left_count;
     row.tacho_b = sample.right_count;
     left = o.power_left, right = o.power_right;

@@ -33,6 +33,7 @@
 #include "control/odometry.hpp"
 #include "control/orientation_law.hpp"
 #include "control/path_tracker.hpp"
+#include "daemon/controller_choice.hpp"
 #include "daemon/telemetry.hpp"
 #include "protocol/brick_client.hpp"
 #include "protocol/helper_client.hpp"
@@ -67,6 +68,9 @@ struct ExperimentConfig {
   // API), in the law's own units: per sample for the paper's law, per degree a second for
   // the compensated one. Not given: each law's defaults (control/README.md section 6).
   bool gains_given = false;
+  // The controller both laws call (daemon/controller_choice.hpp): the fuzzy PD with the
+  // gains above, the PID, or a fuzzy system from a file.
+  ControllerChoice controller;
   std::uint64_t max_cycles = 300;  // 0: no limit
   double max_duration_s = 0.0;     // 0: no limit
   control::RobotGeometry geometry;
@@ -165,8 +169,8 @@ class Experiment {
   protocol::Clock& clock_;
   ExperimentConfig config_;
   protocol::HiTechnicCompass compass_;
-  control::OrientationLaw<> orientation_;
-  control::PathTracker<> tracker_;
+  control::OrientationLaw<control::AnyController> orientation_;
+  control::PathTracker<control::AnyController> tracker_;
   control::Odometry odometry_;
   control::HeadingFusion fusion_;
   control::CompassFrame frame_;
@@ -209,6 +213,10 @@ class Experiment {
   std::uint64_t samples_skipped_ = 0;
   std::uint64_t watchdog_samples_ = 0;
 };
+
+// The fuzzy PD's parameters the experiment's law uses: the configuration's, or, under the
+// compensated law with no gains given, that law's defaults (control/README.md section 6).
+control::FuzzyPdParams law_fuzzy_params(const ExperimentConfig& config, ExperimentKind kind);
 
 // "orientation" / "path"; "odometry" / "compass" / "fused"; "paper" / "compensated".
 std::optional<ExperimentKind> parse_experiment(std::string_view s);

@@ -96,7 +96,7 @@ int run_surface(const control::FuzzyPdParams& params, control::FuzzyPdMethod met
 
 int run_export(const control::FuzzyPdParams& params, const std::string& format, const std::string& out_path,
                std::FILE* out, std::FILE* err) {
-  if (const char* why = params.invalid()) {
+  if (const char* why = control::unexportable(params)) {
     fmt::print(err, "nxtloop export: {}\n", why);
     return 2;
   }

@@ -13,6 +13,7 @@
 #include <cstdio>
 #include <iostream>
 #include <limits>
+#include <optional>
 
 #include "daemon/fuzzy_commands.hpp"
 #include "daemon/helper_command.hpp"
@@ -101,20 +102,27 @@ CLI::Validator log_level_word() {
 }
 
 struct ControllerOptions {
-  nxtloop::control::FuzzyPdParams params;
-  double H = 0;  // 0: H = L
+  std::optional<double> L, H, ge, gr, gu;
+  std::string experiment = "orientation";
+  std::string law = "compensated";
   std::string method = "closed";
 };
 
-// The fuzzy PD's parameters, on every subcommand that takes a controller.
+// The fuzzy PD's parameters, on every subcommand that takes a controller: by default those
+// `nxtloop run EXPERIMENT --law LAW` uses, each one replaced by its option when given.
 void add_controller_options(CLI::App* cmd, ControllerOptions& o) {
   const auto positive = number_in(0, 1e9, true, "a positive number");
-  cmd->add_option("--L", o.params.L, "Half-width of the input universe (positive)")
-      ->required()
-      ->check(positive);
-  cmd->add_option("--ge", o.params.Ge, "Error gain Ge")->required()->check(finite_number());
-  cmd->add_option("--gr", o.params.Gr, "Rate gain Gr")->required()->check(finite_number());
-  cmd->add_option("--gu", o.params.Gu, "Output gain Gu")->required()->check(finite_number());
+  cmd->add_option("--experiment", o.experiment,
+                  "Start from the gains this experiment's loop uses: orientation or path")
+      ->check(one_of({"orientation", "path"}, "orientation or path"))
+      ->capture_default_str();
+  cmd->add_option("--law", o.law, "...under this law: compensated (rate per second) or paper (per sample)")
+      ->check(one_of({"paper", "compensated"}, "paper or compensated"))
+      ->capture_default_str();
+  cmd->add_option("--L", o.L, "Half-width of the input universe (positive; default 360)")->check(positive);
+  cmd->add_option("--ge", o.ge, "Error gain Ge (default: the loop's)")->check(finite_number());
+  cmd->add_option("--gr", o.gr, "Rate gain Gr (default: the loop's)")->check(finite_number());
+  cmd->add_option("--gu", o.gu, "Output gain Gu (default: the loop's)")->check(finite_number());
   cmd->add_option("--H", o.H, "Output singleton magnitude (positive; default: L)")->check(positive);
   cmd->add_option("--method", o.method,
                   "closed (the 20-region closed form) or rules (the four rules)")
@@ -123,8 +131,16 @@ void add_controller_options(CLI::App* cmd, ControllerOptions& o) {
 }
 
 nxtloop::control::FuzzyPdParams resolved(const ControllerOptions& o) {
-  auto p = o.params;
-  p.H = o.H > 0 ? o.H : p.L;
+  using namespace nxtloop::daemon;
+  ExperimentConfig c;
+  c.law = *parse_control_law(o.law);
+  const auto kind = *parse_experiment(o.experiment);
+  auto p = law_fuzzy_params(c, kind);
+  if (o.L) p.L = *o.L;
+  if (o.ge) p.Ge = *o.ge;
+  if (o.gr) p.Gr = *o.gr;
+  if (o.gu) p.Gu = *o.gu;
+  p.H = o.H ? *o.H : p.L;
   return p;
 }
 
@@ -163,8 +179,18 @@ struct RunCli {
   std::string waypoints = "1,1";
   std::string heading_source = "odometry";
   std::string mode = "auto";
+  std::string controller = "fuzzy-pd";
+  std::string pid;
   bool no_progress = false;
 };
+
+constexpr const char* kControllerHelp =
+    "fuzzy-pd (the paper's fuzzy PD, with --gains), pid (the linear PID: --pid KP,KI,KD, default the fuzzy PD's "
+    "linear equivalent near zero error) or FILE.fll / FILE.fis (a fuzzy system, run by fuzzylite: inputs error and "
+    "rate, one output; control/README.md section 7)";
+constexpr const char* kPidHelp =
+    "With --controller pid: KP,KI,KD in the law's units (error in degrees, rate per second under the compensated "
+    "law, per sample under the paper's; KI per sample of summed error)";
 
 void add_run_options(CLI::App* cmd, RunCli& r, const std::string& paper_gains, const std::string& compensated_gains) {
   auto& o = r.options;
@@ -241,6 +267,8 @@ void add_run_options(CLI::App* cmd, RunCli& r, const std::string& paper_gains, c
                   "(at least 3 cycles of the loop)")
       ->check(number_in(50, 10000, false, "milliseconds from 50 to 10000"))
       ->capture_default_str();
+  cmd->add_option("--controller", r.controller, kControllerHelp)->capture_default_str();
+  cmd->add_option("--pid", r.pid, kPidHelp);
   cmd->add_flag("--no-progress", r.no_progress, "No live progress line");
 }
 
@@ -444,6 +472,12 @@ int main(int argc, char** argv) {
       e.max_cycles = r.iterations == 0 && r.duration == 0 ? 300 : r.iterations;
       e.max_duration_s = r.duration;
     }
+    auto controller = daemon::choose_controller(r.controller, r.pid);
+    if (!controller) {
+      fmt::print(stderr, "{}: {}\n", command_name(app), controller.error());
+      return 2;
+    }
+    e.controller = std::move(*controller);
     r.options.progress = !r.no_progress;
     struct sigaction sa {};
     sa.sa_handler = on_signal;

@@ -71,6 +71,7 @@ std::string summarize(const ExperimentConfig& cfg, const std::vector<TelemetryRo
   }
   if (!report.rate_warning.empty()) s += fmt::format("warning          {}\n", report.rate_warning);
   if (!report.mode_note.empty()) s += fmt::format("mode             {}\n", report.mode_note);
+  s += fmt::format("controller       {}\n", describe(cfg.controller));
   if (n == 0) return s;
   if (cfg.kind == ExperimentKind::Orientation) {
     const double e0 = rows.front().error_deg;

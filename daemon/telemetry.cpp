@@ -20,7 +20,7 @@ namespace nxtloop::daemon {
 const char* const kTelemetryHeader =
     "cycle,t_s,heading_deg,target_deg,error_deg,rate,u,power_a,power_b,tacho_a,tacho_b,x_m,y_m,"
     "theta_deg,target_x_m,target_y_m,distance_m,late_ms,replies,busy_ms,deadline_s,skipped,fresh,brick_ms,"
-    "sample_dt_ms,link_ms,helper_flags";
+    "sample_dt_ms,link_ms,helper_flags,error_in_deg,u_ctl";
 
 namespace {
 // Not measured in this experiment: an empty cell.
@@ -28,14 +28,15 @@ std::string cell(double v) { return std::isnan(v) ? std::string{} : fmt::format(
 }  // namespace
 
 std::string format_row(const TelemetryRow& r) {
-  return fmt::format("{},{:.6f},{},{},{},{},{},{:.3f},{:.3f},{},{},{},{},{},{},{},{},{:.3f},{},{:.3f},{:.6f},{},{},{},{},{},{}",
+  return fmt::format("{},{:.6f},{},{},{},{},{},{:.3f},{:.3f},{},{},{},{},{},{},{},{},{:.3f},{},{:.3f},{:.6f},{},{},{},{},{},{},{},{}",
                      r.cycle,
                      r.t_s, cell(r.heading_deg), cell(r.target_deg), cell(r.error_deg), cell(r.rate), cell(r.u),
                      r.power_a, r.power_b, cell(r.tacho_a), cell(r.tacho_b), cell(r.x_m), cell(r.y_m),
                      cell(r.theta_deg), cell(r.target_x_m), cell(r.target_y_m), cell(r.distance_m), r.late_ms,
                      r.replies, r.busy_ms, r.deadline_s, r.skipped, r.fresh < 0 ? std::string{} : std::to_string(r.fresh),
                      cell(r.brick_ms), cell(r.sample_dt_ms), cell(r.link_ms),
-                     r.helper_flags < 0 ? std::string{} : std::to_string(r.helper_flags));
+                     r.helper_flags < 0 ? std::string{} : std::to_string(r.helper_flags), cell(r.error_in_deg),
+                     cell(r.u_ctl));
 }
 
 bool TelemetryRing::try_push(const TelemetryRow& row) noexcept {

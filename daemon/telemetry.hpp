@@ -65,6 +65,11 @@ struct TelemetryRow {
   double sample_dt_ms = kNotMeasured;
   double link_ms = kNotMeasured;
   int helper_flags = -1;
+  // What the controller was fed as its error (error_deg under the paper's law; under the
+  // compensated one, the error predicted to when the command acts) and what it answered,
+  // before the law's limits (u is after them). control/controller.hpp.
+  double error_in_deg = kNotMeasured;
+  double u_ctl = kNotMeasured;
   // Not in the CSV: the cycle's reply was lost or garbled (run_loop.hpp is_lost_reply).
   int lost_reply = 0;
 };

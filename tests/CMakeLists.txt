@@ -41,6 +41,10 @@ target_link_libraries(control_tests PRIVATE nxtloop_control)
 pkg_check_modules(FUZZYLITE REQUIRED IMPORTED_TARGET fuzzylite)
 nxtloop_test(fuzzylite_tests control/fuzzylite_test.cpp)
 target_link_libraries(fuzzylite_tests PRIVATE nxtloop_control PkgConfig::FUZZYLITE)
+# A binary of its own: it replaces the global operator new to count allocations.
+nxtloop_test(fuzzylite_controller_tests control/fuzzylite_controller_test.cpp)
+target_link_libraries(fuzzylite_controller_tests PRIVATE nxtloop_fuzzylite)
+target_compile_options(fuzzylite_controller_tests PRIVATE -Wno-mismatched-new-delete)
 
 nxtloop_test(sim_tests
   sim/brick_server_faults_test.cpp
@@ -58,7 +62,7 @@ target_link_libraries(sim_tests PRIVATE nxtloop_sim)
 target_compile_definitions(sim_tests PRIVATE NXTEMU_BIN="$<TARGET_FILE:nxtemu>")
 add_dependencies(sim_tests nxtemu)
 nxtloop_test(daemon_tests daemon/cli_options_test.cpp daemon/fuzzy_commands_test.cpp daemon/info_command_test.cpp
-  daemon/real_link_test.cpp daemon/run_test.cpp)
+  daemon/real_link_test.cpp daemon/run_test.cpp daemon/controller_choice_test.cpp)
 if(NXTLOOP_BRICK_HELPER)
   # The brick helper end to end: its .rxe (built by nbc) uploaded to the emulator.
   nxtloop_test(helper_tests daemon/helper_mode_test.cpp daemon/helper_kill_test.cpp)
@@ -67,7 +71,8 @@ if(NXTLOOP_BRICK_HELPER)
   add_dependencies(helper_tests nxtloop nxtemu)
 endif()
 # The programs themselves, for their options: bad values exit 2 with one line.
-target_compile_definitions(daemon_tests PRIVATE NXTLOOP_BIN="$<TARGET_FILE:nxtloop>"
+target_compile_definitions(daemon_tests PRIVATE NXTLOOP_EXAMPLES_DIR="${PROJECT_SOURCE_DIR}/daemon/examples"
+  NXTLOOP_BIN="$<TARGET_FILE:nxtloop>"
   NXTLOOPD_BIN="$<TARGET_FILE:nxtloopd>" NXTEMU_BIN="$<TARGET_FILE:nxtemu>")
 add_dependencies(daemon_tests nxtloop nxtloopd nxtemu)
 
@@ -91,6 +96,7 @@ gtest_discover_tests(sim_usb_tests DISCOVERY_TIMEOUT 30 PROPERTIES TIMEOUT 120 E
 
 # A binary of its own: it replaces the global operator new to count a cycle's allocations.
 nxtloop_test(daemon_alloc_tests daemon/cycle_alloc_test.cpp)
+target_compile_definitions(daemon_alloc_tests PRIVATE NXTLOOP_EXAMPLES_DIR="${PROJECT_SOURCE_DIR}/daemon/examples")
 if(NXTLOOP_BRICK_HELPER)
   target_compile_definitions(daemon_alloc_tests PRIVATE NXTLOOP_WITH_HELPER=1)
 endif()

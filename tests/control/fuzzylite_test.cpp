@@ -1,5 +1,6 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
-// The controller against fuzzylite 6, through the FLL and .fis texts nxtloop exports.
+// The controller against fuzzylite 6, through the FLL and .fis texts nxtloop exports (on the
+// raw inputs: the gains are in the text).
 #include <fl/Headers.h>
 #include <gtest/gtest.h>
 
@@ -14,14 +15,14 @@ namespace {
 
 struct Engine {
   std::unique_ptr<fl::Engine> engine;
-  fl::InputVariable* E;
-  fl::InputVariable* R;
+  fl::InputVariable* error;
+  fl::InputVariable* rate;
   fl::OutputVariable* u;
   explicit Engine(fl::Engine* e)
-      : engine(e), E(e->getInputVariable("E")), R(e->getInputVariable("R")), u(e->getOutputVariable("u")) {}
+      : engine(e), error(e->getInputVariable("error")), rate(e->getInputVariable("rate")), u(e->getOutputVariable("u")) {}
   double operator()(double e, double r) {
-    E->setValue(e);
-    R->setValue(r);
+    error->setValue(e);
+    rate->setValue(r);
     engine->process();
     return u->getValue();
   }
@@ -32,11 +33,13 @@ void expect_matches(Engine& engine, const FuzzyPdParams& p, int points, double r
   std::uniform_real_distribution<double> in{-range * p.L, range * p.L};
   for (int i = 0; i < points; ++i) {
     const double E = in(rng), R = in(rng);
-    ASSERT_NEAR(engine(E, R), fuzzy_pd_closed_form(E, R, p.L, p.H), 1e-9 * p.H) << "E=" << E << " R=" << R;
+    ASSERT_NEAR(engine(E / p.Ge, R / p.Gr), p.Gu * fuzzy_pd_closed_form(E, R, p.L, p.H), 1e-9 * p.H)
+        << "E=" << E << " R=" << R;
   }
   for (double E : {-p.L, 0.0, p.L, 2 * p.L, -2 * p.L}) {
     for (double R : {-p.L, 0.0, p.L, 2 * p.L, -2 * p.L}) {
-      ASSERT_NEAR(engine(E, R), fuzzy_pd_closed_form(E, R, p.L, p.H), 1e-9 * p.H) << "E=" << E << " R=" << R;
+      ASSERT_NEAR(engine(E / p.Ge, R / p.Gr), p.Gu * fuzzy_pd_closed_form(E, R, p.L, p.H), 1e-9 * p.H)
+          << "E=" << E << " R=" << R;
     }
   }
 }

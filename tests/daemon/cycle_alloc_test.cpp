@@ -51,6 +51,23 @@ TEST(CycleAllocations, APathCycleAllocatesNothing) {
   EXPECT_EQ(allocations_in_cycles(cfg, 2000), 0);
 }
 
+// With a controller of each kind: the PID, and fuzzy systems run by fuzzylite (the example
+// with nine rules, and the exported fuzzy PD as FIS).
+TEST(CycleAllocations, ACycleWithEachKindOfControllerAllocatesNothing) {
+  const std::string examples = NXTLOOP_EXAMPLES_DIR "/controllers/";
+  for (const std::string& spec : {std::string{"pid"}, examples + "pd9.fll", examples + "fuzzy-pd-orientation.fis"}) {
+    SCOPED_TRACE(spec);
+    auto choice = choose_controller(spec);
+    ASSERT_TRUE(choice.ok()) << choice.error();
+    ExperimentConfig cfg;
+    cfg.controller = *choice;
+    EXPECT_EQ(allocations_in_cycles(cfg, 2000), 0);
+    cfg.kind = ExperimentKind::Path;
+    cfg.waypoints = {{1, 0}, {1, 1}};
+    EXPECT_EQ(allocations_in_cycles(cfg, 2000), 0);
+  }
+}
+
 // With the brick helper: over the Bluetooth model (frames pushed, commands without reply;
 // the brick paces, so the sleeps below only let time pass) and over USB (MESSAGEREAD).
 TEST(CycleAllocations, AHelperCycleAllocatesNothing) {

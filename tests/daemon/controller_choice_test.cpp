@@ -1,0 +1,197 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+// --controller: the built-in fuzzy PD exported (nxtloop export) and loaded back gives the same
+// command every cycle, for both experiments and both laws; the examples are what nxtloop
+// export writes; the hand-written nine-rule example runs both experiments at 100 Hz; bad
+// files exit 2 with one line naming the file and the line.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "control/fuzzy_pd_export.hpp"
+#include "daemon/controller_choice.hpp"
+#include "daemon/experiment.hpp"
+#include "sim/memory_link.hpp"
+#include "sim/sim_clock.hpp"
+#include "tests/support/child_process.hpp"
+
+namespace nxtloop::daemon {
+namespace {
+
+using namespace std::chrono_literals;
+
+const std::string kExamples = NXTLOOP_EXAMPLES_DIR "/controllers/";
+
+struct Cycle {
+  double u_ctl = 0, u = 0, power_a = 0, power_b = 0, error_deg = 0;
+};
+
+// Every cycle of one run on the in-process emulated brick (simulated clock, 100 Hz).
+std::vector<Cycle> run(ExperimentConfig cfg, int cycles) {
+  sim::SimClock clock;
+  sim::InProcessBrick emu{sim::InProcessBrickOptions{}, clock};
+  protocol::BrickClient client{emu.link()};
+  cfg.rate_auto = false;
+  cfg.rate_hz = 100;
+  Experiment e{client, clock, cfg};
+  EXPECT_TRUE(e.set_up().ok());
+  std::vector<Cycle> out;
+  TelemetryRow row;
+  for (int k = 0; k < cycles && !e.finished(); ++k) {
+    clock.sleep_until(clock.now() + 10ms);
+    if (!e.cycle(static_cast<std::uint64_t>(k), row)) break;
+    out.push_back({row.u_ctl, row.u, row.power_a, row.power_b, row.error_deg});
+  }
+  return out;
+}
+
+std::string temp_file(const std::string& name, const std::string& text) {
+  const auto path = std::filesystem::temp_directory_path() / (std::to_string(::getpid()) + "-" + name);
+  std::ofstream{path} << text;
+  return path.string();
+}
+
+ExperimentConfig config(ExperimentKind kind, ControlLaw law) {
+  ExperimentConfig cfg;
+  cfg.kind = kind;
+  cfg.law = law;
+  cfg.waypoints = {{1, 1}, {0, 1.5}};
+  return cfg;
+}
+
+TEST(ControllerChoice, TheExportedFuzzyPdGivesTheSameCommandEveryCycle) {
+  for (const auto kind : {ExperimentKind::Orientation, ExperimentKind::Path}) {
+    for (const auto law : {ControlLaw::Compensated, ControlLaw::Paper}) {
+      auto cfg = config(kind, law);
+      const auto params = law_fuzzy_params(cfg, kind);
+      const auto built_in = run(cfg, 600);
+      ASSERT_GT(built_in.size(), 100u);
+      for (const bool fis : {false, true}) {
+        SCOPED_TRACE(::testing::Message() << (kind == ExperimentKind::Path ? "path" : "orientation") << ", "
+                                          << (law == ControlLaw::Paper ? "paper" : "compensated") << ", "
+                                          << (fis ? "fis" : "fll"));
+        const auto file = temp_file(fis ? "exported.fis" : "exported.fll",
+                                    fis ? control::to_fis(params) : control::to_fll(params));
+        auto choice = choose_controller(file);
+        std::filesystem::remove(file);
+        ASSERT_TRUE(choice.ok()) << choice.error();
+        cfg.controller = *choice;
+        const auto loaded = run(cfg, 600);
+        cfg.controller = {};
+        ASSERT_EQ(loaded.size(), built_in.size());
+        for (std::size_t k = 0; k < loaded.size(); ++k) {
+          ASSERT_NEAR(loaded[k].u_ctl, built_in[k].u_ctl, 1e-9) << "cycle " << k;
+          ASSERT_NEAR(loaded[k].u, built_in[k].u, 1e-9) << "cycle " << k;
+          ASSERT_EQ(loaded[k].power_a, built_in[k].power_a) << "cycle " << k;
+          ASSERT_EQ(loaded[k].power_b, built_in[k].power_b) << "cycle " << k;
+        }
+      }
+      // And the file is what runs: the same file with Gu 1 % larger commands otherwise.
+      auto other = params;
+      other.Gu *= 1.01;
+      const auto file = temp_file("other.fll", control::to_fll(other));
+      cfg.controller = *choose_controller(file);
+      std::filesystem::remove(file);
+      const auto changed = run(cfg, 600);
+      cfg.controller = {};
+      double most = 0;
+      for (std::size_t k = 0; k < std::min(changed.size(), built_in.size()); ++k)
+        most = std::max(most, std::abs(changed[k].u_ctl - built_in[k].u_ctl));
+      EXPECT_GT(most, 1e-3);
+    }
+  }
+}
+
+TEST(ControllerChoice, TheExamplesAreWhatNxtloopExportWrites) {
+  for (const auto kind : {ExperimentKind::Orientation, ExperimentKind::Path}) {
+    const auto params = law_fuzzy_params(config(kind, ControlLaw::Compensated), kind);
+    const std::string stem = kExamples + (kind == ExperimentKind::Path ? "fuzzy-pd-path" : "fuzzy-pd-orientation");
+    for (const bool fis : {false, true}) {
+      std::ifstream in{stem + (fis ? ".fis" : ".fll")};
+      std::stringstream text;
+      text << in.rdbuf();
+      EXPECT_EQ(text.str(), fis ? control::to_fis(params) : control::to_fll(params))
+          << stem << ": regenerate with nxtloop export (daemon/examples/controllers/README.md)";
+    }
+  }
+}
+
+TEST(ControllerChoice, TheNineRuleExampleRunsBothExperimentsAt100Hz) {
+  auto choice = choose_controller(kExamples + "pd9.fll");
+  ASSERT_TRUE(choice.ok()) << choice.error();
+  EXPECT_EQ(choice->file->rules(), 9);
+  auto cfg = config(ExperimentKind::Orientation, ControlLaw::Compensated);
+  cfg.controller = *choice;
+  cfg.target_deg = 90;
+  const auto turn = run(cfg, 300);
+  ASSERT_EQ(turn.size(), 300u);
+  // The robot turned to the target and stays there: the last second within 2 degrees.
+  EXPECT_GT(std::abs(turn.front().error_deg), 80);
+  for (std::size_t k = 200; k < turn.size(); ++k) EXPECT_LE(std::abs(turn[k].error_deg), 2) << k;
+  cfg.kind = ExperimentKind::Path;
+  const auto drive = run(cfg, 6000);
+  EXPECT_LT(drive.size(), 6000u) << "the path did not reach its last waypoint in 60 s";
+}
+
+TEST(ControllerChoice, SpecsAndPidGains) {
+  EXPECT_EQ(choose_controller("fuzzy-pd")->kind, ControllerKind::FuzzyPd);
+  auto pid = choose_controller("pid", "1.5,0,0.02");
+  ASSERT_TRUE(pid.ok()) << pid.error();
+  EXPECT_EQ((*pid->pid)[0], 1.5);
+  EXPECT_EQ((*pid->pid)[2], 0.02);
+  EXPECT_FALSE(choose_controller("pid", "1,2").ok());
+  EXPECT_FALSE(choose_controller("pid", "1,2,nan").ok());
+  EXPECT_FALSE(choose_controller("fuzzy-pd", "1,2,3").ok());
+  EXPECT_FALSE(choose_controller("pd").ok());
+  EXPECT_FALSE(choose_controller("/no/such/file.fll").ok());
+  EXPECT_EQ(describe(*choose_controller(kExamples + "pd9.fll")), "pd9.fll (FLL, 9 rules, evaluated by fuzzylite 6.0)");
+}
+
+// nxtloop run, as a user runs it, with a broken file: status 2, one line, FILE:LINE.
+TEST(ControllerChoice, BadFilesExitTwoWithOneLine) {
+  std::ifstream in{kExamples + "pd9.fll"};
+  std::stringstream good;
+  good << in.rdbuf();
+  auto edit = [&](const std::string& from, const std::string& to) {
+    std::string t = good.str();
+    const auto at = t.find(from);
+    EXPECT_NE(at, std::string::npos) << from;
+    return t.replace(at, from.size(), to);
+  };
+  auto cut = [&](const std::string& from, const std::string& to) {
+    std::string t = good.str();
+    const auto a = t.find(from), b = t.find(to, a);
+    return t.erase(a, b - a);
+  };
+  struct Case {
+    const char* name;
+    std::string text;
+    std::string says;
+  };
+  const Case cases[] = {
+      {"missing-input.fll", cut("InputVariable: rate", "OutputVariable:"), ": no input named 'rate'"},
+      {"wrong-name.fll", edit("InputVariable: rate", "InputVariable: speed"), ":24: input 'speed' is not one"},
+      {"empty-rules.fll", cut("  rule: if error is negative and rate is negative", "\n# end"), ":44: no rules"},
+      {"syntax.fll", edit("term: zero Triangle -45 0 45", "term: zero Triangle -45 0"), ":22: "},
+      {"rule-syntax.fll", edit("if error is zero and rate is zero then u is zero", "if error is zero and rate zero then u is zero"),
+       ":54: rule 'if error is zero and rate zero then u is zero'"},
+  };
+  for (const auto& c : cases) {
+    SCOPED_TRACE(c.name);
+    const auto file = temp_file(c.name, c.text);
+    testing::ChildProcess child{{"/bin/sh", "-c", "exec \"$0\" \"$@\" 2>&1 >/dev/null </dev/null", NXTLOOP_BIN, "run",
+                                 "orientation", "--target", "90", "--controller", file}};
+    std::vector<std::string> lines;
+    while (auto line = child.read_line(60s)) lines.push_back(*line);
+    EXPECT_EQ(child.wait(60s), 2);
+    ASSERT_EQ(lines.size(), 1u);
+    EXPECT_EQ(lines[0].rfind("nxtloop run orientation: " + file, 0), 0u) << lines[0];
+    EXPECT_NE(lines[0].find(file + c.says), std::string::npos) << lines[0];
+    std::filesystem::remove(file);
+  }
+}
+
+}  // namespace
+}  // namespace nxtloop::daemon
