@@ -4,6 +4,7 @@ add_library(nxtloop_daemon STATIC
   brick_connection.cpp
   classroom_config.cpp
   classroom_robot.cpp
+  compare_command.cpp
   controller_choice.cpp
   experiment.cpp
   fuzzy_commands.cpp
@@ -31,7 +32,7 @@ add_executable(nxtloop nxtloop_main.cpp)
 target_link_libraries(nxtloop PRIVATE nxtloop_daemon CLI11::CLI11 nxtloop_warnings)
 target_compile_definitions(nxtloop PRIVATE NXTLOOP_VERSION="${PROJECT_VERSION}")
 install(TARGETS nxtloop RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
-install(PROGRAMS ${PROJECT_SOURCE_DIR}/scripts/plot_surface.py ${PROJECT_SOURCE_DIR}/scripts/plot_run.py DESTINATION ${CMAKE_INSTALL_DATADIR}/nxtloop/scripts)
+install(PROGRAMS ${PROJECT_SOURCE_DIR}/scripts/plot_surface.py ${PROJECT_SOURCE_DIR}/scripts/plot_run.py ${PROJECT_SOURCE_DIR}/scripts/plot_compare.py DESTINATION ${CMAKE_INSTALL_DATADIR}/nxtloop/scripts)
 
 add_executable(nxtloopd nxtloopd_main.cpp)
 target_link_libraries(nxtloopd PRIVATE nxtloop_daemon CLI11::CLI11 nxtloop_warnings)

@@ -15,6 +15,7 @@
 #include <limits>
 #include <optional>
 
+#include "daemon/compare_command.hpp"
 #include "daemon/fuzzy_commands.hpp"
 #include "daemon/helper_command.hpp"
 #include "daemon/info_command.hpp"
@@ -182,6 +183,9 @@ struct RunCli {
   std::string controller = "fuzzy-pd";
   std::string pid;
   bool no_progress = false;
+  // nxtloop compare:
+  std::vector<std::string> controllers;
+  std::string out_dir = "compare";
 };
 
 constexpr const char* kControllerHelp =
@@ -192,7 +196,8 @@ constexpr const char* kPidHelp =
     "With --controller pid: KP,KI,KD in the law's units (error in degrees, rate per second under the compensated "
     "law, per sample under the paper's; KI per sample of summed error)";
 
-void add_run_options(CLI::App* cmd, RunCli& r, const std::string& paper_gains, const std::string& compensated_gains) {
+void add_run_options(CLI::App* cmd, RunCli& r, const std::string& paper_gains, const std::string& compensated_gains,
+                     bool compare) {
   auto& o = r.options;
   cmd->add_option("--iterations", r.iterations,
                   fmt::format("Number of cycles, 1 to {}", kMaxCycles))
@@ -234,10 +239,21 @@ void add_run_options(CLI::App* cmd, RunCli& r, const std::string& paper_gains, c
           ""});
   cmd->add_option("--L", r.L, "Half-width of the fuzzy universe (default 360); H = L")
       ->check(number_in(0, 1e6, true, "a positive number, at most 1e6"));
-  cmd->add_option("--csv", o.csv, "Write every cycle to this CSV file");
-  cmd->add_option("--plot", o.plot,
-                  "Draw the paper's figure to this PNG, from the run's CSV (without --csv the CSV "
-                  "is kept next to it: the plot's name with .csv)");
+  if (compare) {
+    cmd->add_option("--controllers", r.controllers,
+                    "Two to eight controllers, comma-separated, each as --controller takes it (fuzzy-pd, pid, "
+                    "FILE.fll, FILE.fis): e.g. fuzzy-pd,pid")
+        ->required()
+        ->delimiter(',');
+    cmd->add_option("--out-dir", r.out_dir, "The folder for each run's CSV and the table (compare.csv)")
+        ->capture_default_str();
+    cmd->add_option("--plot", o.plot, "The figure (default: OUT_DIR/compare.png)");
+  } else {
+    cmd->add_option("--csv", o.csv, "Write every cycle to this CSV file");
+    cmd->add_option("--plot", o.plot,
+                    "Draw the paper's figure to this PNG, from the run's CSV (without --csv the CSV "
+                    "is kept next to it: the plot's name with .csv)");
+  }
   cmd->add_option("--clock", o.clock, "sim (default for emu) or real (always for a real brick)")
       ->check(one_of({"sim", "real"}, "sim or real"));
   cmd->add_option("--timeout", o.timeout_ms, "Milliseconds to wait for each reply, 1 to 60000")
@@ -267,9 +283,77 @@ void add_run_options(CLI::App* cmd, RunCli& r, const std::string& paper_gains, c
                   "(at least 3 cycles of the loop)")
       ->check(number_in(50, 10000, false, "milliseconds from 50 to 10000"))
       ->capture_default_str();
-  cmd->add_option("--controller", r.controller, kControllerHelp)->capture_default_str();
-  cmd->add_option("--pid", r.pid, kPidHelp);
-  cmd->add_flag("--no-progress", r.no_progress, "No live progress line");
+  if (!compare) cmd->add_option("--controller", r.controller, kControllerHelp)->capture_default_str();
+  cmd->add_option("--pid", r.pid, compare ? std::string{"For the pid among --controllers: "} + kPidHelp : kPidHelp);
+  if (!compare) cmd->add_flag("--no-progress", r.no_progress, "No live progress line");
+}
+
+// `nxtloop run` and `nxtloop compare`: an orientation and a path subcommand under `parent`.
+std::pair<CLI::App*, CLI::App*> add_experiment_commands(CLI::App* parent, RunCli& orient, RunCli& path, bool compare) {
+  auto* orient_cmd = parent->add_subcommand(
+      "orientation", compare ? "Turn in place to a compass heading, once for each controller"
+                             : "Turn in place to a compass heading (the paper's figure 9: nxtloop run orientation "
+                               "--target 90)");
+  orient_cmd
+      ->add_option("--target", orient.options.experiment.target_deg, "Target heading in degrees, -360 to 360")
+      ->required()
+      ->check(number_in(-360, 360, false, "degrees from -360 to 360"));
+  add_run_options(orient_cmd, orient, "20,2,0.5", "20,0.3,0.3", compare);
+  auto* path_cmd = parent->add_subcommand(
+      "path", compare ? "Drive through waypoints, once for each controller"
+                      : "Drive through waypoints (the paper's figure 11)");
+  path_cmd->add_option("--waypoints", path.waypoints, "\"X,Y;X,Y;...\" in metres")
+      ->check(parsed_by([](const std::string& s) { return nxtloop::daemon::parse_waypoints(s); }))
+      ->capture_default_str();
+  path_cmd
+      ->add_option("--tolerance", path.options.experiment.path.tolerance_m, "Arrival tolerance in metres, 0.001 to 1")
+      ->check(number_in(0.001, 1, false, "metres from 0.001 to 1"))
+      ->capture_default_str();
+  path_cmd->add_option("--kp", path.options.experiment.path.kp, "Linear gain (1/s), in (0, 100]")
+      ->check(number_in(0, 100, true, "a number in (0, 100]"))
+      ->capture_default_str();
+  path_cmd->add_option("--v-max", path.options.experiment.path.v_max_m_s, "Speed cap in m/s, in (0, 2]")
+      ->check(number_in(0, 2, true, "metres a second in (0, 2]"))
+      ->capture_default_str();
+  path_cmd->add_option("--heading-source", path.heading_source, "odometry, compass or fused")
+      ->check(one_of({"odometry", "compass", "fused"}, "odometry, compass or fused"))
+      ->capture_default_str();
+  add_run_options(path_cmd, path, "4.7,0.025,1.01", "4.7,0.00025,1.01", compare);
+  return {orient_cmd, path_cmd};
+}
+
+// The command line's run options into the experiment (each value was checked while parsing).
+void resolve_run(RunCli& r, bool is_path) {
+  namespace daemon = nxtloop::daemon;
+  auto& e = r.options.experiment;
+  e.kind = is_path ? daemon::ExperimentKind::Path : daemon::ExperimentKind::Orientation;
+  auto& fuzzy_params = is_path ? e.path.fuzzy : e.orientation.fuzzy;
+  if (!r.gains.empty()) parse_gains(r.gains, fuzzy_params);
+  e.gains_given = !r.gains.empty();
+  if (r.L > 0) fuzzy_params.L = fuzzy_params.H = r.L;
+  e.rate_auto = r.rate == "auto";
+  if (!e.rate_auto) parse_finite(r.rate, e.rate_hz);
+  e.law = *daemon::parse_control_law(r.law);
+  e.mode = *daemon::parse_link_mode(r.mode);
+  if (is_path) {
+    e.waypoints = std::move(*daemon::parse_waypoints(r.waypoints));
+    e.heading_source = *daemon::parse_heading_source(r.heading_source);
+    e.max_cycles = r.iterations;
+    e.max_duration_s = r.iterations == 0 && r.duration == 0 ? 60.0 : r.duration;
+  } else {
+    e.max_cycles = r.iterations == 0 && r.duration == 0 ? 300 : r.iterations;
+    e.max_duration_s = r.duration;
+  }
+  r.options.progress = !r.no_progress;
+}
+
+void catch_stop_signals() {
+  struct sigaction sa {};
+  sa.sa_handler = on_signal;
+  sigemptyset(&sa.sa_mask);
+  ::sigaction(SIGINT, &sa, nullptr);
+  ::sigaction(SIGTERM, &sa, nullptr);
+  ::signal(SIGPIPE, SIG_IGN);
 }
 
 // "nxtloop run orientation": the program and the subcommands the command line selected.
@@ -351,37 +435,15 @@ int main(int argc, char** argv) {
   auto* run_cmd = app.add_subcommand("run", "Run one experiment of the paper on one robot");
   run_cmd->require_subcommand(1);
   RunCli orient, path;
-  auto* orient_cmd = run_cmd->add_subcommand(
-      "orientation",
-      "Turn in place to a compass heading (the paper's figure 9: nxtloop run orientation --target "
-      "90)");
-  orient_cmd
-      ->add_option("--target", orient.options.experiment.target_deg,
-                   "Target heading in degrees, -360 to 360")
-      ->required()
-      ->check(number_in(-360, 360, false, "degrees from -360 to 360"));
-  add_run_options(orient_cmd, orient, "20,2,0.5", "20,0.3,0.3");
-  auto* path_cmd =
-      run_cmd->add_subcommand("path", "Drive through waypoints (the paper's figure 11)");
-  path_cmd->add_option("--waypoints", path.waypoints, "\"X,Y;X,Y;...\" in metres")
-      ->check(parsed_by([](const std::string& s) { return daemon::parse_waypoints(s); }))
-      ->capture_default_str();
-  path_cmd
-      ->add_option("--tolerance", path.options.experiment.path.tolerance_m,
-                   "Arrival tolerance in metres, 0.001 to 1")
-      ->check(number_in(0.001, 1, false, "metres from 0.001 to 1"))
-      ->capture_default_str();
-  path_cmd->add_option("--kp", path.options.experiment.path.kp, "Linear gain (1/s), in (0, 100]")
-      ->check(number_in(0, 100, true, "a number in (0, 100]"))
-      ->capture_default_str();
-  path_cmd
-      ->add_option("--v-max", path.options.experiment.path.v_max_m_s, "Speed cap in m/s, in (0, 2]")
-      ->check(number_in(0, 2, true, "metres a second in (0, 2]"))
-      ->capture_default_str();
-  path_cmd->add_option("--heading-source", path.heading_source, "odometry, compass or fused")
-      ->check(one_of({"odometry", "compass", "fused"}, "odometry, compass or fused"))
-      ->capture_default_str();
-  add_run_options(path_cmd, path, "4.7,0.025,1.01", "4.7,0.00025,1.01");
+  auto [orient_cmd, path_cmd] = add_experiment_commands(run_cmd, orient, path, false);
+  (void)orient_cmd;
+
+  auto* compare_cmd = app.add_subcommand(
+      "compare", "Run one experiment on the emulated brick once for each controller, same seed: one figure, one table");
+  compare_cmd->require_subcommand(1);
+  RunCli compare_orient, compare_path;
+  auto [compare_orient_cmd, compare_path_cmd] = add_experiment_commands(compare_cmd, compare_orient, compare_path, true);
+  (void)compare_orient_cmd;
 
   daemon::HelperOptions helper_opts;
   int helper_timeout_ms = 1000;
@@ -453,39 +515,28 @@ int main(int argc, char** argv) {
   if (*run_cmd) {
     const bool is_path = static_cast<bool>(*path_cmd);
     RunCli& r = is_path ? path : orient;
-    auto& e = r.options.experiment;
-    e.kind = is_path ? daemon::ExperimentKind::Path : daemon::ExperimentKind::Orientation;
-    auto& fuzzy_params = is_path ? e.path.fuzzy : e.orientation.fuzzy;
-    if (!r.gains.empty()) parse_gains(r.gains, fuzzy_params);  // checked while parsing
-    e.gains_given = !r.gains.empty();
-    if (r.L > 0) fuzzy_params.L = fuzzy_params.H = r.L;
-    e.rate_auto = r.rate == "auto";
-    if (!e.rate_auto) parse_finite(r.rate, e.rate_hz);
-    e.law = *daemon::parse_control_law(r.law);
-    e.mode = *daemon::parse_link_mode(r.mode);
-    if (is_path) {
-      e.waypoints = std::move(*daemon::parse_waypoints(r.waypoints));
-      e.heading_source = *daemon::parse_heading_source(r.heading_source);
-      e.max_cycles = r.iterations;
-      e.max_duration_s = r.iterations == 0 && r.duration == 0 ? 60.0 : r.duration;
-    } else {
-      e.max_cycles = r.iterations == 0 && r.duration == 0 ? 300 : r.iterations;
-      e.max_duration_s = r.duration;
-    }
+    resolve_run(r, is_path);
     auto controller = daemon::choose_controller(r.controller, r.pid);
     if (!controller) {
       fmt::print(stderr, "{}: {}\n", command_name(app), controller.error());
       return 2;
     }
-    e.controller = std::move(*controller);
-    r.options.progress = !r.no_progress;
-    struct sigaction sa {};
-    sa.sa_handler = on_signal;
-    sigemptyset(&sa.sa_mask);
-    ::sigaction(SIGINT, &sa, nullptr);
-    ::sigaction(SIGTERM, &sa, nullptr);
-    ::signal(SIGPIPE, SIG_IGN);
+    r.options.experiment.controller = std::move(*controller);
+    catch_stop_signals();
     return daemon::run_run(r.options, g_stop_signal, stdout, stderr);
+  }
+  if (*compare_cmd) {
+    const bool is_path = static_cast<bool>(*compare_path_cmd);
+    RunCli& r = is_path ? compare_path : compare_orient;
+    resolve_run(r, is_path);
+    daemon::CompareOptions c;
+    c.run = r.options;
+    c.controllers = r.controllers;
+    c.pid = r.pid;
+    c.out_dir = r.out_dir;
+    c.plot = r.options.plot;
+    catch_stop_signals();
+    return daemon::run_compare(c, g_stop_signal, stdout, stderr);
   }
   return 2;
 }

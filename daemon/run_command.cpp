@@ -52,6 +52,20 @@ const char* signal_name(int sig) { return sig == SIGINT ? "SIGINT" : sig == SIGT
 
 }  // namespace
 
+Settling settling(const std::vector<TelemetryRow>& rows) {
+  Settling st;
+  if (rows.empty()) return st;
+  st.start_error_deg = rows.front().error_deg;
+  st.final_error_deg = rows.back().error_deg;
+  for (std::size_t i = 0; i < rows.size(); ++i) {
+    const double e = rows[i].error_deg;
+    if (std::isnan(e)) continue;
+    st.overshoot_deg = std::max(st.overshoot_deg, -std::copysign(1.0, st.start_error_deg) * e);
+    if (std::abs(e) > kSettleBandDeg) st.settled_at = i + 1;
+  }
+  return st;
+}
+
 std::string summarize(const ExperimentConfig& cfg, const std::vector<TelemetryRow>& rows, const RunReport& report) {
   std::string s;
   const auto n = rows.size();
@@ -74,25 +88,17 @@ std::string summarize(const ExperimentConfig& cfg, const std::vector<TelemetryRo
   s += fmt::format("controller       {}\n", describe(cfg.controller));
   if (n == 0) return s;
   if (cfg.kind == ExperimentKind::Orientation) {
-    const double e0 = rows.front().error_deg;
-    double overshoot = 0;
-    std::optional<std::size_t> last_outside;
-    for (std::size_t i = 0; i < n; ++i) {
-      const double e = rows[i].error_deg;
-      if (std::isnan(e)) continue;
-      overshoot = std::max(overshoot, -std::copysign(1.0, e0) * e);
-      if (std::abs(e) > 2.0) last_outside = i;  // within 2 degrees: |e| <= 2
-    }
-    s += fmt::format("final error      {:.1f} deg (target {:.1f} deg, start error {:.1f} deg)\n", rows.back().error_deg,
-                     rows.back().target_deg, e0);
-    if (!last_outside) {
+    const auto st = settling(rows);
+    s += fmt::format("final error      {:.1f} deg (target {:.1f} deg, start error {:.1f} deg)\n", st.final_error_deg,
+                     rows.back().target_deg, st.start_error_deg);
+    if (st.settled_at == 0) {
       s += "settled (2 deg)  from the start\n";
-    } else if (*last_outside + 1 < n) {
-      s += fmt::format("settled (2 deg)  after {:.2f} s (cycle {})\n", rows[*last_outside + 1].t_s, *last_outside + 1);
+    } else if (st.settled_at < n) {
+      s += fmt::format("settled (2 deg)  after {:.2f} s (cycle {})\n", rows[st.settled_at].t_s, st.settled_at);
     } else {
       s += "settled (2 deg)  no\n";
     }
-    s += fmt::format("overshoot        {:.1f} deg\n", overshoot);
+    s += fmt::format("overshoot        {:.1f} deg\n", st.overshoot_deg);
   } else {
     double travelled = 0;
     for (std::size_t i = 1; i < n; ++i) {
@@ -152,7 +158,8 @@ std::string summarize(const ExperimentConfig& cfg, const std::vector<TelemetryRo
   return s;
 }
 
-int run_run(const RunOptions& o, const std::atomic<int>& stop_signal, std::FILE* out, std::FILE* err) {
+int run_run(const RunOptions& o, const std::atomic<int>& stop_signal, std::FILE* out, std::FILE* err,
+            RunOutcome* outcome) {
   auto bad = [&](const std::string& why) {
     fmt::print(err, "nxtloop run: {}\n", why);
     return 2;
@@ -293,8 +300,13 @@ int run_run(const RunOptions& o, const std::atomic<int>& stop_signal, std::FILE*
   const auto& rows = (*writer)->finish();
   if (tty) fmt::print(err, "\n");
 
-  fmt::print(out, "{}", summarize(o.experiment, rows, report));
-  if (!csv.empty()) fmt::print(out, "csv              {}\n", csv);
+  if (outcome) {
+    outcome->rows = rows;
+    outcome->report = report;
+  } else {
+    fmt::print(out, "{}", summarize(o.experiment, rows, report));
+    if (!csv.empty()) fmt::print(out, "csv              {}\n", csv);
+  }
   if (!o.plot.empty() && !rows.empty()) {
     const int status = run_script("plot_run.py", {csv, o.plot});
     if (status == 0) {

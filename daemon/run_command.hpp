@@ -30,10 +30,29 @@ struct RunOptions {
   std::string helper_file;
 };
 
+// How an orientation run settled: the error's band is 2 degrees; settled_at is the first row
+// from which the error stays in it (0: from the start; rows.size(): never).
+struct Settling {
+  double start_error_deg = 0;
+  double final_error_deg = 0;
+  double overshoot_deg = 0;  // the farthest past the target, against the start error's sign
+  std::size_t settled_at = 0;
+};
+inline constexpr double kSettleBandDeg = 2.0;
+Settling settling(const std::vector<TelemetryRow>& rows);
+
 // The summary of a run, from its rows: final error, settling, overshoot, replies, lateness.
 std::string summarize(const ExperimentConfig& config, const std::vector<TelemetryRow>& rows, const RunReport& report);
 
-// Exit status: 0 done, 1 failed, 2 bad options, 128 + signal when stopped by one.
-int run_run(const RunOptions& options, const std::atomic<int>& stop_signal, std::FILE* out, std::FILE* err);
+// What a run leaves, for a caller that goes on with it (nxtloop compare).
+struct RunOutcome {
+  std::vector<TelemetryRow> rows;
+  RunReport report;
+};
+
+// Exit status: 0 done, 1 failed, 2 bad options, 128 + signal when stopped by one. With
+// `outcome`, the rows and the report go there and the summary is not printed.
+int run_run(const RunOptions& options, const std::atomic<int>& stop_signal, std::FILE* out, std::FILE* err,
+            RunOutcome* outcome = nullptr);
 
 }  // namespace nxtloop::daemon

@@ -11,6 +11,7 @@
 #include <sstream>
 
 #include "control/fuzzy_pd_export.hpp"
+#include "daemon/compare_command.hpp"
 #include "daemon/controller_choice.hpp"
 #include "daemon/experiment.hpp"
 #include "sim/memory_link.hpp"
@@ -190,6 +191,82 @@ TEST(ControllerChoice, BadFilesExitTwoWithOneLine) {
     EXPECT_EQ(lines[0].rfind("nxtloop run orientation: " + file, 0), 0u) << lines[0];
     EXPECT_NE(lines[0].find(file + c.says), std::string::npos) << lines[0];
     std::filesystem::remove(file);
+  }
+}
+
+}  // namespace
+}  // namespace nxtloop::daemon
+
+namespace nxtloop::daemon {
+namespace {
+
+TEST(Compare, MeasuresAHandMadeRun) {
+  ExperimentConfig cfg;
+  cfg.rate_hz = 10;
+  std::vector<TelemetryRow> rows(5);
+  const double errors[] = {90, 30, -4, 1, 0.5};
+  for (std::size_t i = 0; i < rows.size(); ++i) {
+    rows[i].t_s = 0.1 * static_cast<double>(i);
+    rows[i].error_deg = errors[i];
+    rows[i].power_a = 50, rows[i].power_b = -50;
+  }
+  const auto m = measure_run(cfg, rows);
+  EXPECT_NEAR(m.settle_s, 0.3, 1e-12);  // within 2 degrees from the fourth row on
+  EXPECT_EQ(m.overshoot, 4);
+  EXPECT_EQ(m.final_error, 0.5);
+  EXPECT_NEAR(m.energy, 100 * 0.1 * 5, 1e-9);  // (|50| + |-50|) for 5 periods of 0.1 s
+  // A path: the robot strays 10 cm beside the straight line to (1, 0) and arrives.
+  cfg.kind = ExperimentKind::Path;
+  cfg.waypoints = {{1, 0}};
+  const double xs[] = {0, 0.5, 0.99}, ys[] = {0, 0.1, 0};
+  rows.resize(3);
+  for (std::size_t i = 0; i < 3; ++i) rows[i].x_m = xs[i], rows[i].y_m = ys[i];
+  const auto p = measure_run(cfg, rows);
+  EXPECT_NEAR(p.overshoot, 10, 1e-9);
+  EXPECT_NEAR(p.final_error, 1, 1e-9);
+  EXPECT_NEAR(p.settle_s, 0.2, 1e-12);
+}
+
+// nxtloop compare as a user runs it: the paper's controller against the PID.
+TEST(Compare, DrawsTheFigureAndTheTableForTheFuzzyPdAgainstThePid) {
+  const auto dir = std::filesystem::temp_directory_path() / ("nxtloop-compare-" + std::to_string(::getpid()));
+  for (const std::string experiment : {"orientation", "path"}) {
+    SCOPED_TRACE(experiment);
+    std::vector<std::string> argv{NXTLOOP_BIN, "compare", experiment, "--controllers", "fuzzy-pd,pid",
+                                  "--out-dir", dir.string()};
+    if (experiment == "orientation") argv.insert(argv.end(), {"--target", "90"});
+    testing::ChildProcess child{argv};
+    std::vector<std::string> lines;
+    while (auto line = child.read_line(120s)) lines.push_back(*line);
+    ASSERT_EQ(child.wait(60s), 0);
+    std::string all;
+    for (const auto& l : lines) all += l + "\n";
+    EXPECT_NE(all.find("run 1/2: fuzzy-pd"), std::string::npos) << all;
+    EXPECT_NE(all.find("run 2/2: pid"), std::string::npos) << all;
+    EXPECT_TRUE(std::filesystem::file_size(dir / "compare.png") > 10000) << all;
+    std::ifstream table{dir / "compare.csv"};
+    std::string header, fuzzy, pid;
+    std::getline(table, header);
+    std::getline(table, fuzzy);
+    std::getline(table, pid);
+    EXPECT_EQ(header, "controller,kind,settle_s,overshoot,final_error,energy,ok,csv");
+    EXPECT_EQ(fuzzy.rfind("fuzzy-pd,fuzzy-pd,", 0), 0u) << fuzzy;
+    EXPECT_EQ(pid.rfind("pid,pid,", 0), 0u) << pid;
+    auto fields = [](const std::string& line) {
+      std::vector<std::string> f;
+      std::stringstream in{line};
+      for (std::string x; std::getline(in, x, ',');) f.push_back(x);
+      return f;
+    };
+    const auto f = fields(fuzzy), p = fields(pid);
+    ASSERT_EQ(f.size(), 8u);
+    ASSERT_EQ(p.size(), 8u);
+    EXPECT_NE(f[5], p[5]) << "the two runs used the same energy: the same controller ran twice?";
+    EXPECT_GT(std::stod(f[5]), 10);
+    EXPECT_FALSE(f[2].empty()) << "the fuzzy PD did not settle (arrive)";
+    EXPECT_EQ(f[6], "1");
+    EXPECT_EQ(p[6], "1");
+    std::filesystem::remove_all(dir);
   }
 }
 
