@@ -5,7 +5,9 @@
 
 #include <cctype>
 #include <charconv>
+#include <cmath>
 #include <fstream>
+#include <memory>
 
 #include "control/fuzzy_pd_export.hpp"
 #include "daemon/helper_scripts.hpp"
@@ -84,6 +86,64 @@ int run_surface(const control::FuzzyPdParams& params, control::FuzzyPdMethod met
   fmt::print(out, "wrote {} ({} x {} points)\n", o.csv, o.points, o.points);
   if (!o.plot.empty()) {
     const int status = run_script("plot_surface.py", {o.csv, o.plot, "--L", fmt::format("{:.17g}", params.L)});
+    if (status != 0) {
+      fmt::print(err, "nxtloop surface: plotting failed ({}); is python3-matplotlib installed? (scripts/setup)\n",
+                 status);
+      return 1;
+    }
+    fmt::print(out, "wrote {}\n", o.plot);
+  }
+  return 0;
+}
+
+int run_controller_surface(const ControllerChoice& c, const control::FuzzyPdParams& params,
+                           control::FuzzyPdMethod method, const SurfaceOptions& o, std::FILE* out, std::FILE* err) {
+  if (c.kind == ControllerKind::FuzzyPd) return run_surface(params, method, o, out, err);
+  if (const char* why = params.invalid()) {
+    fmt::print(err, "nxtloop surface: {}\n", why);
+    return 2;
+  }
+  if (o.points < 2 || o.points > 2001) {
+    fmt::print(err, "nxtloop surface: --points must be 2 to 2001\n");
+    return 2;
+  }
+  std::unique_ptr<control::Controller> ctl;
+  double e_min = -180, e_max = 180, r_max = o.span * params.L / std::abs(params.Gr), r_min = -r_max;
+  if (c.kind == ControllerKind::Pid) {
+    auto pid = control::linear_equivalent(params, 1e9);
+    if (c.pid) pid.kp = (*c.pid)[0], pid.ki = (*c.pid)[1], pid.kd = (*c.pid)[2];
+    ctl = std::make_unique<control::PidController>(pid);
+    if (!std::isfinite(r_max)) r_min = -1000, r_max = 1000;
+  } else if (c.file) {
+    ctl = c.file->clone();
+    e_min = c.file->error_min(), e_max = c.file->error_max();
+    r_min = c.file->rate_min(), r_max = c.file->rate_max();
+  } else {
+    fmt::print(err, "nxtloop surface: no controller loaded\n");
+    return 2;
+  }
+  std::ofstream csv{o.csv};
+  if (!csv) {
+    fmt::print(err, "nxtloop surface: cannot write {}\n", o.csv);
+    return 1;
+  }
+  csv << "e,r,E,R,u\n";
+  for (int i = 0; i < o.points; ++i) {
+    const double e = e_min + (e_max - e_min) * i / (o.points - 1);
+    for (int j = 0; j < o.points; ++j) {
+      const double r = r_min + (r_max - r_min) * j / (o.points - 1);
+      ctl->reset();
+      csv << fmt::format("{:.17g},{:.17g},{:.17g},{:.17g},{:.17g}\n", e, r, e, r, (*ctl)(e, r));
+    }
+  }
+  csv.close();
+  if (!csv) {
+    fmt::print(err, "nxtloop surface: writing {} failed\n", o.csv);
+    return 1;
+  }
+  fmt::print(out, "wrote {} ({} x {} points, {})\n", o.csv, o.points, o.points, describe(c));
+  if (!o.plot.empty()) {
+    const int status = run_script("plot_surface.py", {o.csv, o.plot, "--raw", "--title", c.name() + " control surface"});
     if (status != 0) {
       fmt::print(err, "nxtloop surface: plotting failed ({}); is python3-matplotlib installed? (scripts/setup)\n",
                  status);

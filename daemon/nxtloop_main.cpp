@@ -418,6 +418,9 @@ int main(int argc, char** argv) {
   add_controller_options(surface_cmd, surface);
   surface_cmd->add_option("--out", surface_opts.csv, "The CSV file (e, r, E, R, u)")->required();
   surface_cmd->add_option("--plot", surface_opts.plot, "A PNG of the surface and its regions");
+  std::string surface_controller = "fuzzy-pd", surface_pid;
+  surface_cmd->add_option("--controller", surface_controller, kControllerHelp)->capture_default_str();
+  surface_cmd->add_option("--pid", surface_pid, kPidHelp);
   surface_cmd->add_option("--points", surface_opts.points, "Grid points per axis, 2 to 2001")
       ->check(whole_in(2, 2001, "a whole number of points from 2 to 2001"))
       ->capture_default_str();
@@ -508,7 +511,13 @@ int main(int argc, char** argv) {
   if (*fuzzy_cmd)
     return daemon::run_fuzzy(resolved(fuzzy), method(fuzzy), std::cin, stdout, stderr);
   if (*surface_cmd) {
-    return daemon::run_surface(resolved(surface), method(surface), surface_opts, stdout, stderr);
+    auto controller = daemon::choose_controller(surface_controller, surface_pid);
+    if (!controller) {
+      fmt::print(stderr, "nxtloop surface: {}\n", controller.error());
+      return 2;
+    }
+    return daemon::run_controller_surface(*controller, resolved(surface), method(surface), surface_opts, stdout,
+                                          stderr);
   }
   if (*export_cmd)
     return daemon::run_export(resolved(exported), format, export_out, stdout, stderr);
