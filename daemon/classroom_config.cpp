@@ -3,6 +3,8 @@
 
 #include <fmt/format.h>
 
+#include <filesystem>
+
 #include <toml++/toml.h>
 
 #include <cmath>
@@ -159,7 +161,7 @@ Result<ClassroomConfig, std::string> parse_classroom_config(const std::string& t
       c.only(t,
              {"name", "brick", "experiment", "target_deg", "waypoints", "rate_hz", "law", "gains",
               "L", "heading_source", "tolerance_m", "kp", "v_max_m_s", "mode", "helper_watchdog_ms", "emu_latency",
-              "emu_heading_deg", "seed", "emu_drop_after_telegrams", "emu_fault_gap_s"},
+              "emu_heading_deg", "seed", "emu_drop_after_telegrams", "emu_fault_gap_s", "controller", "pid"},
              "[[robot]]");
       c.string(t, "name", r.name);
       if (!c.failed() && r.name.empty()) c.fail(t, "a robot needs a name");
@@ -274,6 +276,35 @@ Result<ClassroomConfig, std::string> parse_classroom_config(const std::string& t
           f.Ge = *Checker::finite((*arr)[0]), f.Gr = *Checker::finite((*arr)[1]),
           f.Gu = *Checker::finite((*arr)[2]);
           e.gains_given = true;
+        }
+      }
+      // The controller: fuzzy-pd, pid (pid = [KP, KI, KD]) or a fuzzy system's file, its
+      // path relative to this configuration's folder.
+      std::string controller = "fuzzy-pd";
+      c.string(t, "controller", controller);
+      std::string pid_gains;
+      if (const toml::node* g = t.get("pid"); g != nullptr && !c.failed()) {
+        const auto* arr = g->as_array();
+        if (arr == nullptr || arr->size() != 3 || !Checker::finite((*arr)[0]) || !Checker::finite((*arr)[1]) ||
+            !Checker::finite((*arr)[2])) {
+          c.fail(*g, "pid is [KP, KI, KD], three finite numbers");
+        } else if (controller != "pid") {
+          c.fail(*g, "pid goes with controller = \"pid\"");
+        } else {
+          pid_gains = fmt::format("{:.17g},{:.17g},{:.17g}", *Checker::finite((*arr)[0]), *Checker::finite((*arr)[1]),
+                                  *Checker::finite((*arr)[2]));
+        }
+      }
+      if (!c.failed()) {
+        std::string spec = controller;
+        if (spec != "fuzzy-pd" && spec != "pid" && !std::filesystem::path{spec}.is_absolute()) {
+          spec = (std::filesystem::path{path}.parent_path() / spec).lexically_normal().string();
+        }
+        auto choice = choose_controller(spec, pid_gains);
+        if (choice) {
+          e.controller = std::move(*choice);
+        } else {
+          c.fail(t.get("controller") ? *t.get("controller") : t, "controller: " + choice.error());
         }
       }
       double L = 0;

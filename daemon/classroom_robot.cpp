@@ -109,6 +109,12 @@ void ClassroomRobot::set_gains(double ge, double gr, double gu) {
   restart_if_running();
 }
 
+void ClassroomRobot::set_controller(ControllerChoice controller) {
+  std::lock_guard lock{mutex_};
+  settings_.config.controller = std::move(controller);
+  restart_if_running();
+}
+
 ClassroomRobot::Snapshot ClassroomRobot::snapshot() const {
   std::lock_guard lock{mutex_};
   const char* experiment = settings_.experiment == RobotExperiment::Idle          ? "idle"

@@ -80,6 +80,9 @@ class ClassroomRobot {
   void set_target(double deg);
   void set_waypoints(std::vector<Eigen::Vector2d> w);
   void set_gains(double ge, double gr, double gu);
+  // The controller (daemon/controller_choice.hpp), checked by the caller; a running robot
+  // restarts with it.
+  void set_controller(ControllerChoice controller);
 
   struct Snapshot {
     std::string name, brick, experiment;

@@ -71,22 +71,47 @@ Result<std::array<double, 3>, std::string> parse_pid_gains(std::string_view text
   return fmt::format("--pid: expected KP,KI,KD, three finite numbers (e.g. 1.5,0,0.02), not \"{}\"", text);
 }
 
+namespace {
+
+constexpr std::size_t kMostBytes = 1u << 20;
+
+Result<std::shared_ptr<const control::FuzzyliteController>, std::string> load_text(const std::string& name,
+                                                                                 std::string_view text) {
+  if (text.size() > kMostBytes) return fmt::format("{}: over 1 MiB: not a controller", name);
+  const bool fll = ends_with(name, ".fll");
+  auto loaded = control::FuzzyliteController::load(text, fll ? control::FuzzyFormat::Fll : control::FuzzyFormat::Fis);
+  if (!loaded.controller) {
+    return loaded.line > 0 ? fmt::format("{}:{}: {}", name, loaded.line, loaded.error)
+                           : fmt::format("{}: {}", name, loaded.error);
+  }
+  return std::shared_ptr<const control::FuzzyliteController>{std::move(loaded.controller)};
+}
+
+}  // namespace
+
 Result<std::shared_ptr<const control::FuzzyliteController>, std::string> load_controller_file(const std::string& path) {
-  const bool fll = ends_with(path, ".fll");
-  if (!fll && !ends_with(path, ".fis")) return fmt::format("{}: {}", path, kExpected);
+  if (!ends_with(path, ".fll") && !ends_with(path, ".fis")) return fmt::format("{}: {}", path, kExpected);
   std::error_code ec;
   if (std::filesystem::is_directory(path, ec)) return fmt::format("{}: is a folder: {}", path, kExpected);
   std::ifstream in{path, std::ios::binary};
   if (!in) return fmt::format("{}: cannot read it: {}", path, std::strerror(errno));
   std::ostringstream text;
   text << in.rdbuf();
-  if (text.str().size() > (1u << 20)) return fmt::format("{}: over 1 MiB: not a controller", path);
-  auto loaded = control::FuzzyliteController::load(text.str(), fll ? control::FuzzyFormat::Fll : control::FuzzyFormat::Fis);
-  if (!loaded.controller) {
-    return loaded.line > 0 ? fmt::format("{}:{}: {}", path, loaded.line, loaded.error)
-                           : fmt::format("{}: {}", path, loaded.error);
+  return load_text(path, text.str());
+}
+
+Result<ControllerChoice, std::string> controller_from_text(const std::string& name, std::string_view text) {
+  if (!ends_with(name, ".fll") && !ends_with(name, ".fis")) {
+    return fmt::format("\"{}\": a fuzzy system's name ends .fll or .fis", name);
   }
-  return std::shared_ptr<const control::FuzzyliteController>{std::move(loaded.controller)};
+  if (name.size() > 64 || name.find('/') != std::string::npos) return std::string{"a file name of at most 64 characters, without '/'"};
+  auto file = load_text(name, text);
+  if (!file) return file.error();
+  ControllerChoice c;
+  c.kind = ends_with(name, ".fll") ? ControllerKind::Fll : ControllerKind::Fis;
+  c.spec = name;
+  c.file = std::move(*file);
+  return c;
 }
 
 Result<ControllerChoice, std::string> choose_controller(std::string_view spec, std::string_view pid_gains) {

@@ -44,6 +44,10 @@ Result<ControllerChoice, std::string> choose_controller(std::string_view spec, s
 // "KP,KI,KD": three finite numbers.
 Result<std::array<double, 3>, std::string> parse_pid_gains(std::string_view text);
 
+// A fuzzy system sent as text (the service's API): `name` ends .fll or .fis and names it in
+// errors and in the robot's description.
+Result<ControllerChoice, std::string> controller_from_text(const std::string& name, std::string_view text);
+
 // Loads FLL or FIS text (format from `path`'s extension, which names it in errors).
 Result<std::shared_ptr<const control::FuzzyliteController>, std::string> load_controller_file(const std::string& path);
 

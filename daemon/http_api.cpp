@@ -1,6 +1,7 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
 #include "daemon/http_api.hpp"
 
+#include "daemon/fuzzy_commands.hpp"
 #include "daemon/http_server.hpp"
 
 #include <fmt/format.h>
@@ -74,6 +75,9 @@ json robot_json(const ClassroomRobot::Snapshot& s, RobotMetrics& m) {
           {"rate_hz", cfg.rate_hz},  // the rate in use (with rate_auto, the one the probe chose)
           {"rate_auto", cfg.rate_auto},
           {"law", cfg.law == ControlLaw::Paper ? "paper" : "compensated"},
+          {"controller", {{"name", cfg.controller.name()}, {"kind", cfg.controller.kind_name()},
+                          {"description", describe(cfg.controller)},
+                          {"surface", fmt::format("/api/robots/{}/surface.png", s.name)}}},
           {"mode", link_mode_name(cfg.mode)},
           {"mode_note", s.mode_note},
           {"telemetry", s.latest ? telemetry_json(*s.latest, s.state) : json(nullptr)},
@@ -135,9 +139,9 @@ std::optional<json> object_body(const httplib::Request& req, httplib::Response& 
 
 // The methods a path of the API takes, or nullptr for a path that is not the API's.
 const char* allowed_methods(const std::string& path) {
-  static const std::regex gets{R"(/api/robots(/[^/]+)?|/metrics|/)"};
+  static const std::regex gets{R"(/api/robots(/[^/]+)?|/api/robots/[^/]+/surface\.png|/metrics|/)"};
   static const std::regex streams{R"(/api/robots/[^/]+/telemetry)"};
-  static const std::regex posts{R"(/api/robots/[^/]+/(start|stop|setpoint|gains))"};
+  static const std::regex posts{R"(/api/robots/[^/]+/(start|stop|setpoint|gains|controller))"};
   if (std::regex_match(path, gets)) return "GET, HEAD";
   if (std::regex_match(path, streams)) return "GET";
   if (std::regex_match(path, posts)) return "POST";
@@ -270,6 +274,42 @@ HttpApi::HttpApi(const ServerSettings& settings, std::vector<std::unique_ptr<Cla
     if (r->fault_campaign() != nullptr) body["emu_faults"] = campaign_json(*r);
     ok(res, body);
   });
+  // The robot's controller surface (nxtloop surface, 41 x 41 points), drawn once for each
+  // controller and kept in LOG_DIR/.surfaces.
+  s.Get(R"(/api/robots/([^/]+)/surface\.png)", [this](const httplib::Request& req, httplib::Response& res) {
+    auto* r = robot_or_404(req, res);
+    if (!r) return;
+    const auto snap = r->snapshot();
+    const auto& cfg = snap.settings.config;
+    const auto kind = snap.experiment == std::string{"path"} ? ExperimentKind::Path : ExperimentKind::Orientation;
+    const auto fuzzy = law_fuzzy_params(cfg, kind);
+    const auto& c = cfg.controller;
+    const std::string key = fmt::format("{}|{}|{}|{}|{:.17g},{:.17g},{:.17g},{:.17g}|{}", c.kind_name(), c.spec,
+                                        static_cast<const void*>(c.file.get()),
+                                        c.pid ? fmt::format("{},{},{}", (*c.pid)[0], (*c.pid)[1], (*c.pid)[2]) : "",
+                                        fuzzy.L, fuzzy.Ge, fuzzy.Gr, fuzzy.Gu, snap.experiment);
+    const auto dir = std::filesystem::path{settings_.log_dir} / ".surfaces";
+    const auto png = dir / fmt::format("{}-{:016x}.png", snap.name, std::hash<std::string>{}(key));
+    std::lock_guard lock{surface_mutex_};
+    std::error_code ec;
+    if (!std::filesystem::exists(png, ec)) {
+      std::filesystem::create_directories(dir, ec);
+      SurfaceOptions o;
+      o.points = 41;
+      o.csv = (dir / (png.stem().string() + ".csv")).string();
+      o.plot = png.string();
+      std::FILE* quiet = std::fopen("/dev/null", "w");
+      const int status = run_controller_surface(c, fuzzy, control::FuzzyPdMethod::ClosedForm, o, quiet, quiet);
+      if (quiet) std::fclose(quiet);
+      std::filesystem::remove(o.csv, ec);
+      if (status != 0) return error(res, 500, "the surface could not be drawn: is python3-matplotlib installed? (scripts/setup)");
+    }
+    std::ifstream in{png, std::ios::binary};
+    std::stringstream bytes;
+    bytes << in.rdbuf();
+    res.set_header("Cache-Control", "no-cache");
+    res.set_content(bytes.str(), "image/png");
+  });
   s.Post(R"(/api/robots/([^/]+)/(start|stop))", [this](const httplib::Request& req, httplib::Response& res) {
     auto* r = robot_or_404(req, res);
     if (!r) return;
@@ -324,6 +364,43 @@ HttpApi::HttpApi(const ServerSettings& settings, std::vector<std::unique_ptr<Cla
       if (auto why = finite(body, key, *out, -1e6, 1e6)) return error(res, 400, *why);
     }
     r->set_gains(ge, gr, gu);
+    ok(res);
+  });
+  // {"kind": "fuzzy-pd"} | {"kind": "pid", "pid": [KP, KI, KD]} | {"kind": "fll" or "fis",
+  // "name": "mine.fll", "text": "..."}: the same checks as --controller, the same one-line
+  // errors (400); the service reads no file for it.
+  s.Post(R"(/api/robots/([^/]+)/controller)", [this](const httplib::Request& req, httplib::Response& res) {
+    auto* r = robot_or_404(req, res);
+    if (!r) return;
+    const auto parsed = object_body(req, res);
+    if (!parsed) return;
+    const json& body = *parsed;
+    const auto kind = body.value("kind", std::string{});
+    Result<ControllerChoice, std::string> choice = std::string{};
+    if (kind == "fuzzy-pd") {
+      choice = choose_controller("fuzzy-pd");
+    } else if (kind == "pid") {
+      std::string gains;
+      if (body.contains("pid")) {
+        const auto& g = body["pid"];
+        if (!g.is_array() || g.size() != 3 || !g[0].is_number() || !g[1].is_number() || !g[2].is_number()) {
+          return error(res, 400, "\"pid\" is [KP, KI, KD], three numbers");
+        }
+        gains = fmt::format("{:.17g},{:.17g},{:.17g}", g[0].get<double>(), g[1].get<double>(), g[2].get<double>());
+      }
+      choice = choose_controller("pid", gains);
+    } else if (kind == "fll" || kind == "fis") {
+      if (!body.contains("text") || !body["text"].is_string()) return error(res, 400, "\"text\" is the file's text");
+      const auto name = body.value("name", "controller." + kind);
+      if (name.size() < 4 || name.substr(name.size() - 4) != "." + kind) {
+        return error(res, 400, fmt::format("\"name\" ends .{} (kind {})", kind, kind));
+      }
+      choice = controller_from_text(name, body["text"].get<std::string>());
+    } else {
+      return error(res, 400, "\"kind\" is fuzzy-pd, pid, fll or fis");
+    }
+    if (!choice) return error(res, 400, choice.error());
+    r->set_controller(std::move(*choice));
     ok(res);
   });
   s.Get("/metrics", [this](const httplib::Request&, httplib::Response& res) {

@@ -15,6 +15,7 @@
 #pragma once
 
 #include <memory>
+#include <mutex>
 #include <string>
 #include <vector>
 
@@ -57,6 +58,7 @@ class HttpApi {
   std::vector<std::unique_ptr<ClassroomRobot>>& robots_;
   std::unique_ptr<HttpRouter> router_;
   std::unique_ptr<HttpServer> server_;
+  std::mutex surface_mutex_;  // one surface drawn at a time (a Python process)
 };
 
 // Equal strings in a time that depends only on their lengths.

@@ -1,7 +1,7 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
-// The classroom dashboard: a panel per robot with its state, live plots (uPlot) of the
-// heading, target and error and of both motor powers, and controls for the setpoint, the
-// gains, start and stop. It polls GET /api/robots five times a second; with a token the
+// The classroom dashboard: a panel per robot with its state, its controller (and its control
+// surface), live plots (uPlot) of the heading, target and error and of both motor powers, and
+// controls for the setpoint, the gains, the controller, start and stop. It polls GET /api/robots five times a second; with a token the
 // API answers 401 until the token is given (kept for this tab only).
 "use strict";
 
@@ -39,6 +39,34 @@ function makePanel(robot) {
   root.appendChild(el("div", {class: "brick", text: robot.brick + " - " + robot.experiment}));
   const mode = el("div", {class: "mode", title: "how the loop reaches the brick, and why"});
   root.appendChild(mode);
+  // The controller: its name and kind, its surface (nxtloop surface) on demand, and a choice
+  // of another: the built-in fuzzy PD, the PID, or a student's .fll / .fis file.
+  const controller = el("span", {class: "controller-name"});
+  const surface = el("img", {class: "surface", alt: "control surface", hidden: ""});
+  const file = el("input", {type: "file", accept: ".fll,.fis", title: "a fuzzy system: FLL or FIS"});
+  const controllerError = el("span", {class: "error"});
+  const show = el("button", {text: "surface"});
+  show.onclick = () => {
+    if (surface.hidden) surface.src = robot.controller.surface + "?v=" + encodeURIComponent(panels.get(robot.name).controllerKey);
+    surface.hidden = !surface.hidden;
+  };
+  const choose = (body) => api(`/api/robots/${robot.name}/controller`, body)
+    .then(() => { controllerError.textContent = ""; })
+    .catch((e) => { controllerError.textContent = e.message; });
+  const builtIn = el("button", {text: "fuzzy-pd"});
+  builtIn.onclick = () => choose({kind: "fuzzy-pd"});
+  const pid = el("button", {text: "pid"});
+  pid.onclick = () => choose({kind: "pid"});
+  file.onchange = async () => {
+    const f = file.files[0];
+    if (!f) return;
+    const kind = f.name.toLowerCase().endsWith(".fis") ? "fis" : "fll";
+    await choose({kind, name: f.name, text: await f.text()});
+    file.value = "";
+  };
+  root.appendChild(el("div", {class: "controller"}, [document.createTextNode("controller "), controller, show,
+    builtIn, pid, file, controllerError]));
+  root.appendChild(surface);
   const heading = el("div", {class: "plot heading"});
   const powers = el("div", {class: "plot powers"});
   root.appendChild(heading);
@@ -67,7 +95,7 @@ function makePanel(robot) {
   const series = (label, stroke) => ({label, stroke, width: 1.5, spanGaps: true});
   const opts = (title, s) => ({title, width: 590, height: 170, scales: {x: {time: false}}, series: [{label: "t (s)"}, ...s]});
   const p = {
-    root, state, error, mode, last: -1, data: [[], [], [], []], power: [[], [], []],
+    root, state, error, mode, controller, surface, controllerKey: "", last: -1, data: [[], [], [], []], power: [[], [], []],
     headingPlot: new uPlot(opts("heading (deg)", [series("heading", "#1f77b4"), series("target", "#555"), series("error", "#d62728")]),
                            [[], [], [], []], heading),
     powerPlot: new uPlot(opts("motor power", [series("A (left)", "#2ca02c"), series("B (right)", "#ff7f0e")]), [[], [], []], powers),
@@ -83,6 +111,16 @@ function update(robot) {
   p.root.setAttribute("data-state", robot.state);
   if (robot.last_error) p.error.textContent = robot.last_error;
   p.mode.textContent = "mode " + robot.mode + (robot.mode_note ? ": " + robot.mode_note : "");
+  if (robot.controller) {
+    const key = robot.controller.description + "|" + JSON.stringify(robot.gains);
+    if (key !== p.controllerKey) {
+      p.controllerKey = key;
+      p.controller.textContent = robot.controller.description;
+      p.root.setAttribute("data-controller", robot.controller.name);
+      p.root.setAttribute("data-controller-kind", robot.controller.kind);
+      if (!p.surface.hidden) p.surface.src = robot.controller.surface + "?v=" + encodeURIComponent(key);
+    }
+  }
   const t = robot.telemetry;
   if (!t || t.cycle === p.last) return;
   p.last = t.cycle;

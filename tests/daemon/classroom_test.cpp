@@ -4,6 +4,7 @@
 // Eigen (through the daemon's headers) before httplib.h: <resolv.h>, which httplib pulls in,
 // defines a macro `_res` that Eigen uses as a parameter name.
 #include "daemon/classroom_config.hpp"
+#include "daemon/controller_choice.hpp"
 #include "daemon/classroom_robot.hpp"
 #include "daemon/http_api.hpp"
 #include "daemon/http_server.hpp"
@@ -13,6 +14,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <sstream>
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
 
@@ -155,6 +157,70 @@ TEST(ClassroomApi, RejectedRequestsAre400AndChangeNothing) {
   EXPECT_EQ(r2["target_deg"], 90.0);  // the default, untouched
   EXPECT_EQ(r2["experiment"], "idle");
   EXPECT_EQ(c.post("/api/robots/r2/setpoint", std::string(20000, ' ')), 413);
+}
+
+// The controller: in the configuration (a file relative to it), through the API with the
+// same checks as --controller, in the robot's JSON, and its surface as a PNG.
+TEST(ClassroomConfig, TheControllerKeys) {
+  const std::string examples = NXTLOOP_EXAMPLES_DIR "/controllers";
+  auto cfg = parse_classroom_config("[[robot]]\nname = \"a\"\ncontroller = \"pd9.fll\"\n[[robot]]\nname = \"b\"\n"
+                                    "controller = \"pid\"\npid = [1.5, 0, 0.02]\n",
+                                    examples + "/class.toml");
+  ASSERT_TRUE(cfg.ok()) << cfg.error();
+  EXPECT_EQ(cfg->robots[0].config.controller.kind, ControllerKind::Fll);
+  EXPECT_EQ(cfg->robots[0].config.controller.file->rules(), 9);
+  EXPECT_EQ(cfg->robots[1].config.controller.kind, ControllerKind::Pid);
+  EXPECT_EQ((*cfg->robots[1].config.controller.pid)[0], 1.5);
+  EXPECT_EQ(parse_error("[[robot]]\nname = \"a\"\ncontroller = \"pd\"\n"),
+            "class.toml:3: controller: --controller \"pd\": expected fuzzy-pd, pid, or a fuzzy system in a file ending "
+            ".fll or .fis");
+  EXPECT_EQ(parse_error("[[robot]]\nname = \"a\"\npid = [1, 2, 3]\n"), "class.toml:3: pid goes with controller = \"pid\"");
+  EXPECT_EQ(parse_error("[[robot]]\nname = \"a\"\ncontroller = \"pid\"\npid = [1, 2]\n"),
+            "class.toml:4: pid is [KP, KI, KD], three finite numbers");
+  EXPECT_EQ(parse_error("[[robot]]\nname = \"a\"\ncontroller = \"none.fll\"\n")
+                .rfind("class.toml:3: controller: none.fll: cannot read it", 0),
+            0u);
+}
+
+TEST(ClassroomApi, TheControllerIsShownAndSetWithTheSameChecks) {
+  Classroom c;
+  auto r2 = c.get("/api/robots/r2");
+  EXPECT_EQ(r2["controller"]["name"], "fuzzy-pd");
+  EXPECT_EQ(r2["controller"]["kind"], "fuzzy-pd");
+  EXPECT_EQ(r2["controller"]["surface"], "/api/robots/r2/surface.png");
+  EXPECT_EQ(c.post("/api/robots/r2/controller", R"({"kind": "pid", "pid": [2, 0, 0.1]})"), 200);
+  r2 = c.get("/api/robots/r2");
+  EXPECT_EQ(r2["controller"]["kind"], "pid");
+  EXPECT_EQ(r2["controller"]["description"], "pid (KP 2, KI 0, KD 0.1)");
+  std::ifstream in{NXTLOOP_EXAMPLES_DIR "/controllers/pd9.fll"};
+  std::stringstream text;
+  text << in.rdbuf();
+  EXPECT_EQ(c.post("/api/robots/r2/controller", json{{"kind", "fll"}, {"name", "mine.fll"}, {"text", text.str()}}.dump()), 200);
+  r2 = c.get("/api/robots/r2");
+  EXPECT_EQ(r2["controller"]["name"], "mine.fll");
+  EXPECT_EQ(r2["controller"]["kind"], "fll");
+  // A broken file: 400, the line, and nothing changed.
+  std::string broken = text.str(), body;
+  broken.replace(broken.find("InputVariable: rate"), 19, "InputVariable: speed");
+  EXPECT_EQ(c.post("/api/robots/r2/controller", json{{"kind", "fll"}, {"name", "bad.fll"}, {"text", broken}}.dump(), &body), 400);
+  EXPECT_EQ(json::parse(body)["error"], "bad.fll:24: input 'speed' is not one nxtloop feeds: a controller has two inputs, "
+                                        "error and rate, and one output");
+  EXPECT_EQ(c.post("/api/robots/r2/controller", R"({"kind": "matlab"})"), 400);
+  EXPECT_EQ(c.post("/api/robots/r2/controller", R"({"kind": "fll", "name": "x.fis", "text": ""})"), 400);
+  EXPECT_EQ(c.post("/api/robots/r2/controller", R"({"kind": "pid", "pid": [1, 2]})"), 400);
+  EXPECT_EQ(c.get("/api/robots/r2")["controller"]["name"], "mine.fll");
+  // The surface, drawn by nxtloop surface's script.
+  auto png = c.client->Get("/api/robots/r2/surface.png");
+  ASSERT_TRUE(png);
+  ASSERT_EQ(png->status, 200) << png->body;
+  EXPECT_EQ(png->get_header_value("Content-Type"), "image/png");
+  EXPECT_EQ(png->body.substr(1, 3), "PNG");
+  // A running robot restarts with its new controller and runs on.
+  EXPECT_EQ(c.post("/api/robots/r1/controller", json{{"kind", "fll"}, {"name", "mine.fll"}, {"text", text.str()}}.dump()), 200);
+  ASSERT_TRUE(c.eventually([&] {
+    auto r1 = c.get("/api/robots/r1");
+    return r1["controller"]["name"] == "mine.fll" && r1["state"] == "running" && r1["telemetry"].is_object();
+  }));
 }
 
 TEST(ClassroomApi, TelemetryStreamsAsServerSentEvents) {

@@ -29,6 +29,7 @@ TEST(DashboardChromium, EveryRobotAppearsAndItsPlotsUpdate) {
   const auto config = dir / "classroom.toml";
   std::ofstream{config} << "[server]\nlisten = \"127.0.0.1:0\"\nlog_dir = \"" << (dir / "runs").string() << "\"\n"
                         << "[[robot]]\nname = \"alpha\"\nexperiment = \"orientation\"\ntarget_deg = 90\n"
+                        << "controller = \"" NXTLOOP_EXAMPLES_DIR "/controllers/pd9.fll\"\n"
                         << "[[robot]]\nname = \"beta\"\nexperiment = \"path\"\nwaypoints = [[3, 3]]\n";
   ChildProcess daemon{{NXTLOOPD_BIN, "--config", config.string(), "--log-level", "warn"}};
   auto ready = daemon.read_line(10s);
@@ -76,6 +77,18 @@ TEST(DashboardChromium, EveryRobotAppearsAndItsPlotsUpdate) {
   ASSERT_EQ(points.size(), 2u) << shown.dump();
   EXPECT_GE(points["alpha"], 3) << shown.dump();  // the plots received telemetry more than once
   EXPECT_GE(points["beta"], 3) << shown.dump();
+  // Each robot's controller is shown; its surface button draws the control surface.
+  const auto controllers = browser.evaluate(
+      *tab, "[...document.querySelectorAll('section.robot')].map(s => s.dataset.controller + ' ' + s.dataset.controllerKind)",
+      10s);
+  ASSERT_TRUE(controllers.has_value()) << browser.error();
+  EXPECT_EQ(*controllers, nlohmann::json::parse(R"(["pd9.fll fll", "fuzzy-pd fuzzy-pd"])"));
+  ASSERT_TRUE(browser.evaluate(*tab, "document.querySelector('section[data-name=alpha] .controller button').click(), true", 10s));
+  const auto drawn = browser.wait_for(
+      *tab, "(() => { const i = document.querySelector('section[data-name=alpha] img.surface');"
+            " return !i.hidden && i.complete && i.naturalWidth > 0 ? i.naturalWidth : 0; })()",
+      [](const nlohmann::json& v) { return v.is_number() && v.get<int>() > 0; }, 60s);
+  EXPECT_GT(drawn.is_number() ? drawn.get<int>() : 0, 300) << "the surface image did not load";
   EXPECT_EQ(browser.close(), 0);
   daemon.terminate();
   std::filesystem::remove_all(dir);
