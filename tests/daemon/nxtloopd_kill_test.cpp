@@ -78,7 +78,7 @@ TEST(NxtloopdKill, SigkillLeavesWholeRowsInEveryCsv) {
     std::string line, last;
     int rows = -1;
     while (std::getline(lines, line)) {
-      EXPECT_EQ(std::count(line.begin(), line.end(), ','), 26) << e.path() << ": " << line;
+      EXPECT_EQ(std::count(line.begin(), line.end(), ','), 28) << e.path() << ": " << line;
       last = line, ++rows;
     }
     EXPECT_GT(rows, 50) << e.path();
