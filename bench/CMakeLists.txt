@@ -3,6 +3,7 @@
 find_package(benchmark REQUIRED)
 pkg_check_modules(FUZZYLITE REQUIRED IMPORTED_TARGET fuzzylite)
 add_executable(nxtloop_bench control_bench.cpp protocol_bench.cpp run_bench.cpp sim_bench.cpp)
+target_compile_definitions(nxtloop_bench PRIVATE NXTLOOP_EXAMPLES_DIR="${PROJECT_SOURCE_DIR}/daemon/examples")
 target_link_libraries(nxtloop_bench PRIVATE nxtloop_daemon nxtloop_control nxtloop_protocol nxtloop_sim PkgConfig::FUZZYLITE benchmark::benchmark_main nxtloop_warnings)
 
 # The system calls of a cycle and nothing else: the peer of bench/whole_process.py.
