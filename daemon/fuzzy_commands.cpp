@@ -3,11 +3,13 @@
 
 #include <fmt/format.h>
 
+#include <array>
 #include <cctype>
 #include <charconv>
 #include <cmath>
 #include <fstream>
 #include <memory>
+#include <vector>
 
 #include "control/fuzzy_pd_export.hpp"
 #include "daemon/helper_scripts.hpp"
@@ -23,6 +25,42 @@ bool parse_number(std::string_view& s, double& out) {
   if (ec != std::errc{}) return false;
   s.remove_prefix(static_cast<std::size_t>(end - s.data()));
   return s.empty() || std::isspace(static_cast<unsigned char>(s.front()));
+}
+
+// The grid's CSV (e, r, E, R, u; point(i, j) gives a row's five values), then its plot by
+// plot_surface.py with `plot_args` after the two file names.
+template <class Point>
+int write_surface(const SurfaceOptions& o, const std::string& what, Point point, std::vector<std::string> plot_args,
+                  std::FILE* out, std::FILE* err) {
+  std::ofstream csv{o.csv};
+  if (!csv) {
+    fmt::print(err, "nxtloop surface: cannot write {}\n", o.csv);
+    return 1;
+  }
+  csv << "e,r,E,R,u\n";
+  for (int i = 0; i < o.points; ++i) {
+    for (int j = 0; j < o.points; ++j) {
+      const auto [e, r, E, R, u] = point(i, j);
+      csv << fmt::format("{:.17g},{:.17g},{:.17g},{:.17g},{:.17g}\n", e, r, E, R, u);
+    }
+  }
+  csv.close();
+  if (!csv) {
+    fmt::print(err, "nxtloop surface: writing {} failed\n", o.csv);
+    return 1;
+  }
+  fmt::print(out, "wrote {} ({} x {} points{})\n", o.csv, o.points, o.points, what);
+  if (!o.plot.empty()) {
+    plot_args.insert(plot_args.begin(), {o.csv, o.plot});
+    const int status = run_script("plot_surface.py", plot_args);
+    if (status != 0) {
+      fmt::print(err, "nxtloop surface: plotting failed ({}); is python3-matplotlib installed? (scripts/setup)\n",
+                 status);
+      return 1;
+    }
+    fmt::print(out, "wrote {}\n", o.plot);
+  }
+  return 0;
 }
 
 }  // namespace
@@ -63,37 +101,15 @@ int run_surface(const control::FuzzyPdParams& params, control::FuzzyPdMethod met
     fmt::print(err, "nxtloop surface: Ge and Gr must not be 0 (the grid is in raw e and r)\n");
     return 2;
   }
-  std::ofstream csv{o.csv};
-  if (!csv) {
-    fmt::print(err, "nxtloop surface: cannot write {}\n", o.csv);
-    return 1;
-  }
   const control::FuzzyPd fpd{params, method};
-  csv << "e,r,E,R,u\n";
   const double e_max = o.span * params.L / std::abs(params.Ge), r_max = o.span * params.L / std::abs(params.Gr);
-  for (int i = 0; i < o.points; ++i) {
-    const double e = -e_max + 2 * e_max * i / (o.points - 1);
-    for (int j = 0; j < o.points; ++j) {
-      const double r = -r_max + 2 * r_max * j / (o.points - 1);
-      csv << fmt::format("{:.17g},{:.17g},{:.17g},{:.17g},{:.17g}\n", e, r, params.Ge * e, params.Gr * r, fpd(e, r));
-    }
-  }
-  csv.close();
-  if (!csv) {
-    fmt::print(err, "nxtloop surface: writing {} failed\n", o.csv);
-    return 1;
-  }
-  fmt::print(out, "wrote {} ({} x {} points)\n", o.csv, o.points, o.points);
-  if (!o.plot.empty()) {
-    const int status = run_script("plot_surface.py", {o.csv, o.plot, "--L", fmt::format("{:.17g}", params.L)});
-    if (status != 0) {
-      fmt::print(err, "nxtloop surface: plotting failed ({}); is python3-matplotlib installed? (scripts/setup)\n",
-                 status);
-      return 1;
-    }
-    fmt::print(out, "wrote {}\n", o.plot);
-  }
-  return 0;
+  return write_surface(
+      o, "",
+      [&](int i, int j) {
+        const double e = -e_max + 2 * e_max * i / (o.points - 1), r = -r_max + 2 * r_max * j / (o.points - 1);
+        return std::array<double, 5>{e, r, params.Ge * e, params.Gr * r, fpd(e, r)};
+      },
+      {"--L", fmt::format("{:.17g}", params.L)}, out, err);
 }
 
 int run_controller_surface(const ControllerChoice& c, const control::FuzzyPdParams& params,
@@ -122,36 +138,14 @@ int run_controller_surface(const ControllerChoice& c, const control::FuzzyPdPara
     fmt::print(err, "nxtloop surface: no controller loaded\n");
     return 2;
   }
-  std::ofstream csv{o.csv};
-  if (!csv) {
-    fmt::print(err, "nxtloop surface: cannot write {}\n", o.csv);
-    return 1;
-  }
-  csv << "e,r,E,R,u\n";
-  for (int i = 0; i < o.points; ++i) {
-    const double e = e_min + (e_max - e_min) * i / (o.points - 1);
-    for (int j = 0; j < o.points; ++j) {
-      const double r = r_min + (r_max - r_min) * j / (o.points - 1);
-      ctl->reset();
-      csv << fmt::format("{:.17g},{:.17g},{:.17g},{:.17g},{:.17g}\n", e, r, e, r, (*ctl)(e, r));
-    }
-  }
-  csv.close();
-  if (!csv) {
-    fmt::print(err, "nxtloop surface: writing {} failed\n", o.csv);
-    return 1;
-  }
-  fmt::print(out, "wrote {} ({} x {} points, {})\n", o.csv, o.points, o.points, describe(c));
-  if (!o.plot.empty()) {
-    const int status = run_script("plot_surface.py", {o.csv, o.plot, "--raw", "--title", c.name() + " control surface"});
-    if (status != 0) {
-      fmt::print(err, "nxtloop surface: plotting failed ({}); is python3-matplotlib installed? (scripts/setup)\n",
-                 status);
-      return 1;
-    }
-    fmt::print(out, "wrote {}\n", o.plot);
-  }
-  return 0;
+  return write_surface(
+      o, ", " + describe(c),
+      [&](int i, int j) {
+        const double e = e_min + (e_max - e_min) * i / (o.points - 1), r = r_min + (r_max - r_min) * j / (o.points - 1);
+        ctl->reset();
+        return std::array<double, 5>{e, r, e, r, (*ctl)(e, r)};
+      },
+      {"--raw", "--title", c.name() + " control surface"}, out, err);
 }
 
 int run_export(const control::FuzzyPdParams& params, const std::string& format, const std::string& out_path,
