@@ -16,6 +16,7 @@
 #pragma once
 
 #include <cmath>
+#include <cstdint>
 #include <memory>
 #include <string>
 #include <utility>
@@ -33,6 +34,8 @@ class Controller {
   // Forget the past (a PID's integral): a new run, or the law's reset.
   virtual void reset() noexcept {}
   virtual std::unique_ptr<Controller> clone() const = 0;
+  // Answers that were not a number, replaced by 0 (a file's system outside its rules).
+  virtual std::uint64_t not_a_number() const noexcept { return 0; }
 };
 
 class FuzzyPdController final : public Controller {
@@ -83,6 +86,7 @@ class AnyController {
   double operator()(double e, double r) noexcept { return (*c_)(e, r); }
   void reset() noexcept { c_->reset(); }
   Controller& get() noexcept { return *c_; }
+  const Controller& get() const noexcept { return *c_; }
 
  private:
   std::unique_ptr<Controller> c_;

@@ -5,6 +5,7 @@
 #include <fmt/format.h>
 
 #include <algorithm>
+#include <mutex>
 #include <cmath>
 #include <vector>
 
@@ -46,6 +47,30 @@ int line_of(const std::vector<std::string_view>& lines, std::string_view needle)
   return 0;
 }
 
+// The first line (1-based) that is `text` once spaces are trimmed at both ends; 0 if none.
+int line_equal(const std::vector<std::string_view>& lines, std::string_view text) {
+  for (std::size_t i = 0; i < lines.size(); ++i) {
+    std::string_view l = lines[i];
+    while (!l.empty() && (l.front() == ' ' || l.front() == '\t')) l.remove_prefix(1);
+    while (!l.empty() && (l.back() == ' ' || l.back() == '\t' || l.back() == '\r')) l.remove_suffix(1);
+    if (l == text) return static_cast<int>(i + 1);
+  }
+  return 0;
+}
+
+// The line of a FIS file's rule number `index` (0-based): the index-th line with text after
+// [Rules] (fuzzylite turns the numbers into a rule's text, which the file does not hold).
+int fis_rule_line(const std::vector<std::string_view>& lines, std::size_t index) {
+  const int rules = line_equal(lines, "[Rules]");
+  if (rules == 0) return 0;
+  std::size_t seen = 0;
+  for (std::size_t i = static_cast<std::size_t>(rules); i < lines.size(); ++i) {
+    if (lines[i].find_first_not_of(" \t\r") == std::string_view::npos || lines[i].front() == '%') continue;
+    if (seen++ == index) return static_cast<int>(i + 1);
+  }
+  return rules;
+}
+
 fl::Engine* import(std::string_view text, FuzzyFormat format) {
   const std::string s{text};
   if (format == FuzzyFormat::Fll) return fl::FllImporter().fromString(s);
@@ -56,7 +81,9 @@ fl::Engine* import(std::string_view text, FuzzyFormat format) {
 // way is it (both importers read section by section and take a section at the end of the
 // text as complete, so the prefix fails once it holds the faulty line).
 int line_of_failure(const std::vector<std::string_view>& lines, FuzzyFormat format, const std::string& message) {
-  if (lines.size() > 4000) return 0;
+  std::size_t bytes = 0;
+  for (const auto& l : lines) bytes += l.size() + 1;
+  if (bytes > 64 * 1024) return 0;  // each prefix is parsed again: a classroom file is a few KiB
   std::string prefix;
   for (std::size_t i = 0; i < lines.size(); ++i) {
     prefix.append(lines[i]).push_back('\n');
@@ -70,8 +97,9 @@ int line_of_failure(const std::vector<std::string_view>& lines, FuzzyFormat form
   return 0;
 }
 
-std::string input_header(FuzzyFormat format, const std::string& name) {
-  return format == FuzzyFormat::Fll ? "InputVariable: " + name : "Name='" + name + "'";
+// The line that declares input `name`.
+int input_line(const std::vector<std::string_view>& lines, FuzzyFormat format, const std::string& name) {
+  return line_equal(lines, format == FuzzyFormat::Fll ? "InputVariable: " + name : "Name='" + name + "'");
 }
 
 }  // namespace
@@ -90,7 +118,7 @@ void FuzzyliteController::bind() {
   output_name_ = u_->getName();
   rules_ = 0;
   for (std::size_t i = 0; i < engine_->numberOfRuleBlocks(); ++i) {
-    rules_ += static_cast<int>(engine_->getRuleBlock(i)->numberOfRules());
+    if (engine_->getRuleBlock(i)->isEnabled()) rules_ += static_cast<int>(engine_->getRuleBlock(i)->numberOfRules());
   }
   error_min_ = error_->getMinimum(), error_max_ = error_->getMaximum();
   rate_min_ = rate_->getMinimum(), rate_max_ = rate_->getMaximum();
@@ -111,7 +139,10 @@ void FuzzyliteController::bind() {
 }
 
 FuzzyliteLoad FuzzyliteController::load(std::string_view text, FuzzyFormat format) {
-  fl::fuzzylite::setLogging(false);  // a rule that does not load is reported below, not logged
+  // A rule that does not load is reported below, not logged; fuzzylite's flag is a plain
+  // global, set once before any engine exists.
+  static std::once_flag quiet;
+  std::call_once(quiet, [] { fl::fuzzylite::setLogging(false); });
   const auto lines = split_lines(text);
   FuzzyliteLoad out;
   auto refuse = [&](int line, std::string error) {
@@ -140,7 +171,7 @@ FuzzyliteLoad FuzzyliteController::load(std::string_view text, FuzzyFormat forma
   for (std::size_t i = 0; i < engine->numberOfInputVariables(); ++i) {
     const std::string name = engine->getInputVariable(i)->getName();
     if (name != "error" && name != "rate") {
-      return refuse(line_of(lines, input_header(format, name)),
+      return refuse(input_line(lines, format, name),
                     fmt::format("input '{}' is not one nxtloop feeds: {}", name, expected));
     }
   }
@@ -148,6 +179,9 @@ FuzzyliteLoad FuzzyliteController::load(std::string_view text, FuzzyFormat forma
     if (!engine->hasInputVariable(name)) {
       return refuse(0, fmt::format("no input named '{}': {}", name, expected));
     }
+  }
+  if (engine->numberOfInputVariables() != 2) {  // one of them twice
+    return refuse(0, fmt::format("{} inputs: {}", engine->numberOfInputVariables(), expected));
   }
   if (engine->numberOfOutputVariables() != 1) {
     const int line = engine->numberOfOutputVariables() > 1
@@ -171,10 +205,22 @@ FuzzyliteLoad FuzzyliteController::load(std::string_view text, FuzzyFormat forma
       } catch (const fl::Exception& e) {
         why = what(e);
       }
-      return refuse(format == FuzzyFormat::Fll ? line_of(lines, rule->getText()) : line_of(lines, "[Rules]"),
+      return refuse(format == FuzzyFormat::Fll ? line_of(lines, rule->getText()) : fis_rule_line(lines, i),
                     fmt::format("rule '{}': {}", rule->getText(), why));
     }
-    if (block->isEnabled()) rules += block->numberOfRules();
+    if (!block->isEnabled()) continue;
+    rules += block->numberOfRules();
+    // fuzzylite 6's Highest, Lowest and Proportional activations build a container on every
+    // evaluation; General, First, Last and Threshold allocate nothing.
+    if (const fl::Activation* a = block->getActivation()) {
+      const std::string name = a->className();
+      if (name != "General" && name != "First" && name != "Last" && name != "Threshold") {
+        return refuse(format == FuzzyFormat::Fll ? line_of(lines, "activation: " + name) : 0,
+                      fmt::format("activation {} allocates memory at every evaluation in fuzzylite 6, which the "
+                                  "loop must not: expected General (the default), First, Last or Threshold",
+                                  name));
+      }
+    }
   }
   if (rules == 0) {
     const int line = format == FuzzyFormat::Fll ? line_of(lines, "RuleBlock:") : line_of(lines, "[Rules]");
@@ -189,18 +235,19 @@ FuzzyliteLoad FuzzyliteController::load(std::string_view text, FuzzyFormat forma
   for (std::size_t i = 0; i < 2; ++i) {
     const fl::InputVariable* v = engine->getInputVariable(i);
     if (!(v->getMinimum() < v->getMaximum()) || !std::isfinite(v->range())) {
-      return refuse(line_of(lines, input_header(format, v->getName())),
+      return refuse(input_line(lines, format, v->getName()),
                     fmt::format("input '{}' has the range [{}, {}]: expected a finite range, minimum below maximum",
                                 v->getName(), v->getMinimum(), v->getMaximum()));
     }
   }
   out.controller.reset(new FuzzyliteController(std::move(engine)));
-  // An output at every point of the ranges: a hole would stop the robot there (0) without
-  // the student knowing why.
+  // An output at every point of the ranges, and at every error the loop feeds (+-180
+  // degrees): a hole would stop the robot there (0) without the student knowing why.
   FuzzyliteController& c = *out.controller;
+  const double e_lo = std::min(c.error_min_, -180.0), e_hi = std::max(c.error_max_, 180.0);
   for (int i = 0; i <= 40; ++i) {
     for (int j = 0; j <= 40; ++j) {
-      const double e = c.error_min_ + (c.error_max_ - c.error_min_) * i / 40.0;
+      const double e = e_lo + (e_hi - e_lo) * i / 40.0;
       const double r = c.rate_min_ + (c.rate_max_ - c.rate_min_) * j / 40.0;
       c.error_->setValue(e);
       c.rate_->setValue(r);
@@ -213,7 +260,8 @@ FuzzyliteLoad FuzzyliteController::load(std::string_view text, FuzzyFormat forma
       if (!std::isfinite(u)) {
         out.controller.reset();
         return refuse(0, fmt::format("no output at error = {:g}, rate = {:g} (no rule fires there): expected "
-                                     "rules that cover the inputs' ranges, or a number as the output's default",
+                                     "rules that cover the inputs' ranges and every error from -180 to 180 "
+                                     "degrees, or a number as the output's default",
                                      e, r));
       }
     }

@@ -5,12 +5,13 @@
 //
 // The contract (control/README.md section 7): two inputs named `error` and `rate` (any order),
 // one output (its name is free; `u` by convention), at least one rule, every rule loaded,
-// and an output at every point of the inputs' ranges. Anything else is refused at load with
+// an activation that allocates nothing (General, First, Last or Threshold), and an output at
+// every point of the inputs' ranges and at every error from -180 to 180 degrees. Anything else is refused at load with
 // the line of the text where fuzzylite or the check can tell it.
 //
 // In the loop: fuzzylite's Engine::process allocates nothing once its aggregated output has
 // room for every rule's term (reserved at load, then warmed on a grid over the inputs'
-// ranges), and costs 0.3-2 us (bench/controller_bench.cpp), so it runs on the cycle's path
+// ranges), and costs 0.3-2 us (bench/control_bench.cpp, bench/README.md), so it runs on the cycle's path
 // as it is, with no table in between: the loop's command is fuzzylite's answer, bit for bit.
 // An answer that is not a number (no rule fired outside the ranges, and `default: nan`)
 // becomes 0 and is counted.
@@ -62,6 +63,7 @@ class FuzzyliteController final : public Controller {
   double rate_max() const noexcept { return rate_max_; }
   // Answers that were not a number and became 0.
   std::uint64_t nan_outputs() const noexcept { return nan_outputs_; }
+  std::uint64_t not_a_number() const noexcept override { return nan_outputs_; }
 
  private:
   explicit FuzzyliteController(std::unique_ptr<fl::Engine> engine);

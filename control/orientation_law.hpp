@@ -154,6 +154,7 @@ class OrientationLaw {
   }
   const OrientationParams& params() const noexcept { return p_; }
   Controller& controller() noexcept { return controller_; }
+  const Controller& controller() const noexcept { return controller_; }
 
  private:
   OrientationParams p_;

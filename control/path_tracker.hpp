@@ -76,6 +76,7 @@ class PathTracker {
       if (o.distance_m >= p_.tolerance_m) break;
       ++next_;
       e_prev_.reset();
+      if constexpr (requires { controller_.reset(); }) controller_.reset();  // a PID's integral
     }
     o.waypoint = next_;
     if (finished()) {
@@ -95,6 +96,8 @@ class PathTracker {
     return o;
   }
   const PathParams& params() const noexcept { return p_; }
+  Controller& controller() noexcept { return controller_; }
+  const Controller& controller() const noexcept { return controller_; }
 
  private:
   PathParams p_;

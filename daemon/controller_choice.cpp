@@ -89,7 +89,13 @@ Result<std::shared_ptr<const control::FuzzyliteController>, std::string> load_te
 
 }  // namespace
 
-Result<std::shared_ptr<const control::FuzzyliteController>, std::string> load_controller_file(const std::string& path) {
+namespace {
+
+struct FileText {
+  std::string text;
+};
+
+Result<FileText, std::string> read_file(const std::string& path) {
   if (!ends_with(path, ".fll") && !ends_with(path, ".fis")) return fmt::format("{}: {}", path, kExpected);
   std::error_code ec;
   if (std::filesystem::is_directory(path, ec)) return fmt::format("{}: is a folder: {}", path, kExpected);
@@ -97,7 +103,15 @@ Result<std::shared_ptr<const control::FuzzyliteController>, std::string> load_co
   if (!in) return fmt::format("{}: cannot read it: {}", path, std::strerror(errno));
   std::ostringstream text;
   text << in.rdbuf();
-  return load_text(path, text.str());
+  return FileText{text.str()};
+}
+
+}  // namespace
+
+Result<std::shared_ptr<const control::FuzzyliteController>, std::string> load_controller_file(const std::string& path) {
+  auto text = read_file(path);
+  if (!text) return text.error();
+  return load_text(path, text->text);
 }
 
 Result<ControllerChoice, std::string> controller_from_text(const std::string& name, std::string_view text) {
@@ -111,6 +125,7 @@ Result<ControllerChoice, std::string> controller_from_text(const std::string& na
   c.kind = ends_with(name, ".fll") ? ControllerKind::Fll : ControllerKind::Fis;
   c.spec = name;
   c.file = std::move(*file);
+  c.text_hash = std::hash<std::string_view>{}(text);
   return c;
 }
 
@@ -123,9 +138,12 @@ Result<ControllerChoice, std::string> choose_controller(std::string_view spec, s
     c.kind = ControllerKind::Pid;
   } else if (ends_with(spec, ".fll") || ends_with(spec, ".fis")) {
     c.kind = ends_with(spec, ".fll") ? ControllerKind::Fll : ControllerKind::Fis;
-    auto file = load_controller_file(c.spec);
+    auto text = read_file(c.spec);
+    if (!text) return text.error();
+    auto file = load_text(c.spec, text->text);
     if (!file) return file.error();
     c.file = std::move(*file);
+    c.text_hash = std::hash<std::string>{}(text->text);
   } else {
     return fmt::format("--controller \"{}\": {}", spec, kExpected);
   }

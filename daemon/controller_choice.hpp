@@ -26,6 +26,7 @@ struct ControllerChoice {
   std::optional<std::array<double, 3>> pid;
   // The loaded file (FLL or FIS); each law evaluates its own clone.
   std::shared_ptr<const control::FuzzyliteController> file;
+  std::size_t text_hash = 0;  // of the file's text: tells two versions of one file apart
 
   // "fuzzy-pd", "pid", "fll" or "fis".
   const char* kind_name() const noexcept;
@@ -33,8 +34,8 @@ struct ControllerChoice {
   std::string name() const;
 };
 
-// One line: "fuzzy-pd (the paper's, built in)", "pid (KP 1.5, KI 0, KD 0.0225)" or
-// "pd9.fll (FLL, 9 rules, evaluated by fuzzylite)".
+// One line: "fuzzy-pd (the paper's fuzzy PD, built in)", "pid (KP 1.5, KI 0, KD 0.0225)"
+// or "pd9.fll (FLL, 9 rules, evaluated by fuzzylite 6.0)".
 std::string describe(const ControllerChoice& c);
 
 // `spec` as the option gives it; `pid_gains` ("KP,KI,KD", or empty) only with pid. The

@@ -134,6 +134,11 @@ class Experiment {
   const LinkProbe& probe() const noexcept { return probe_; }
   // Set when the rate asked for is above what the link sustains: one line to print.
   const std::string& rate_warning() const noexcept { return rate_warning_; }
+  // The controller's answers that were not a number, used as 0 (a fuzzy system's file with
+  // no rule firing outside its ranges and `default: nan`).
+  std::uint64_t controller_not_a_number() const noexcept {
+    return orientation_.controller().get().not_a_number() + tracker_.controller().get().not_a_number();
+  }
   // Cycles that had no new compass reading and used the previous one.
   std::uint64_t stale_samples() const noexcept { return stale_samples_; }
   // Whether the helper runs the brick's side.

@@ -60,6 +60,19 @@ json campaign_json(const ClassroomRobot& r) {
   return {{"clock_s", since(std::chrono::steady_clock::now())}, {"episodes", episodes}};
 }
 
+// What the robot's control surface depends on: the controller (a file by its text), and the
+// fuzzy PD's or the PID's parameters, which the experiment's law sets.
+std::string surface_key(const ClassroomRobot::Snapshot& snap) {
+  const auto& cfg = snap.settings.config;
+  const auto kind = snap.experiment == std::string{"path"} ? ExperimentKind::Path : ExperimentKind::Orientation;
+  const auto fuzzy = law_fuzzy_params(cfg, kind);
+  const auto& c = cfg.controller;
+  const std::string key = fmt::format("{}|{}|{:x}|{}|{:.17g},{:.17g},{:.17g},{:.17g}|{}", c.kind_name(), c.spec, c.text_hash,
+                                      c.pid ? fmt::format("{},{},{}", (*c.pid)[0], (*c.pid)[1], (*c.pid)[2]) : "",
+                                      fuzzy.L, fuzzy.Ge, fuzzy.Gr, fuzzy.Gu, snap.experiment);
+  return fmt::format("{:016x}", std::hash<std::string>{}(key));
+}
+
 json robot_json(const ClassroomRobot::Snapshot& s, RobotMetrics& m) {
   const auto& cfg = s.settings.config;
   const auto& gains = s.experiment == std::string{"path"} ? cfg.path.fuzzy : cfg.orientation.fuzzy;
@@ -77,7 +90,7 @@ json robot_json(const ClassroomRobot::Snapshot& s, RobotMetrics& m) {
           {"law", cfg.law == ControlLaw::Paper ? "paper" : "compensated"},
           {"controller", {{"name", cfg.controller.name()}, {"kind", cfg.controller.kind_name()},
                           {"description", describe(cfg.controller)},
-                          {"surface", fmt::format("/api/robots/{}/surface.png", s.name)}}},
+                          {"surface", fmt::format("/api/robots/{}/surface.png?v={}", s.name, surface_key(s))}}},
           {"mode", link_mode_name(cfg.mode)},
           {"mode_note", s.mode_note},
           {"telemetry", s.latest ? telemetry_json(*s.latest, s.state) : json(nullptr)},
@@ -284,12 +297,8 @@ HttpApi::HttpApi(const ServerSettings& settings, std::vector<std::unique_ptr<Cla
     const auto kind = snap.experiment == std::string{"path"} ? ExperimentKind::Path : ExperimentKind::Orientation;
     const auto fuzzy = law_fuzzy_params(cfg, kind);
     const auto& c = cfg.controller;
-    const std::string key = fmt::format("{}|{}|{}|{}|{:.17g},{:.17g},{:.17g},{:.17g}|{}", c.kind_name(), c.spec,
-                                        static_cast<const void*>(c.file.get()),
-                                        c.pid ? fmt::format("{},{},{}", (*c.pid)[0], (*c.pid)[1], (*c.pid)[2]) : "",
-                                        fuzzy.L, fuzzy.Ge, fuzzy.Gr, fuzzy.Gu, snap.experiment);
     const auto dir = std::filesystem::path{settings_.log_dir} / ".surfaces";
-    const auto png = dir / fmt::format("{}-{:016x}.png", snap.name, std::hash<std::string>{}(key));
+    const auto png = dir / fmt::format("{}-{}.png", snap.name, surface_key(snap));
     std::lock_guard lock{surface_mutex_};
     std::error_code ec;
     if (!std::filesystem::exists(png, ec)) {
@@ -392,7 +401,9 @@ HttpApi::HttpApi(const ServerSettings& settings, std::vector<std::unique_ptr<Cla
     } else if (kind == "fll" || kind == "fis") {
       if (!body.contains("text") || !body["text"].is_string()) return error(res, 400, "\"text\" is the file's text");
       const auto name = body.value("name", "controller." + kind);
-      if (name.size() < 4 || name.substr(name.size() - 4) != "." + kind) {
+      std::string tail = name.size() >= 4 ? name.substr(name.size() - 4) : std::string{};
+      for (auto& ch : tail) ch = static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
+      if (tail != "." + kind) {
         return error(res, 400, fmt::format("\"name\" ends .{} (kind {})", kind, kind));
       }
       choice = controller_from_text(name, body["text"].get<std::string>());

@@ -439,14 +439,12 @@ int main(int argc, char** argv) {
   run_cmd->require_subcommand(1);
   RunCli orient, path;
   auto [orient_cmd, path_cmd] = add_experiment_commands(run_cmd, orient, path, false);
-  (void)orient_cmd;
 
   auto* compare_cmd = app.add_subcommand(
       "compare", "Run one experiment on the emulated brick once for each controller, same seed: one figure, one table");
   compare_cmd->require_subcommand(1);
   RunCli compare_orient, compare_path;
   auto [compare_orient_cmd, compare_path_cmd] = add_experiment_commands(compare_cmd, compare_orient, compare_path, true);
-  (void)compare_orient_cmd;
 
   daemon::HelperOptions helper_opts;
   int helper_timeout_ms = 1000;
@@ -468,7 +466,8 @@ int main(int argc, char** argv) {
       ->capture_default_str();
 
   // Every subcommand takes --log-level too, wherever it is written.
-  for (auto* cmd : {info_cmd, fuzzy_cmd, surface_cmd, export_cmd, orient_cmd, path_cmd, helper_cmd}) {
+  for (auto* cmd : {info_cmd, fuzzy_cmd, surface_cmd, export_cmd, orient_cmd, path_cmd, compare_orient_cmd,
+                    compare_path_cmd, helper_cmd}) {
     cmd->add_option("--log-level", log_level, kLogLevels)->check(log_level_word());
   }
 
@@ -531,6 +530,10 @@ int main(int argc, char** argv) {
       return 2;
     }
     r.options.experiment.controller = std::move(*controller);
+    if (!r.gains.empty() && r.options.experiment.controller.file) {
+      fmt::print(stderr, "{}: warning: --gains has no effect on a controller from a file (its gains are in it)\n",
+                 command_name(app));
+    }
     catch_stop_signals();
     return daemon::run_run(r.options, g_stop_signal, stdout, stderr);
   }

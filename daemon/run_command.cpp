@@ -133,6 +133,11 @@ std::string summarize(const ExperimentConfig& cfg, const std::vector<TelemetryRo
                      percentile(report.lateness_ms, 0.5), percentile(report.lateness_ms, 0.99),
                      percentile(report.lateness_ms, 1.0), report.late_cycles, report.skipped_deadlines, report.timeouts);
   }
+  if (report.controller_not_a_number > 0) {
+    s += fmt::format("warning          the controller answered not-a-number {} times (no rule fired): those "
+                     "cycles commanded 0\n",
+                     report.controller_not_a_number);
+  }
   if (cfg.uses_compass()) {
     s += fmt::format("stale samples    {} of {} cycles used the previous compass reading\n", report.stale_samples, n);
   }

@@ -122,6 +122,7 @@ RunReport run_experiment(Experiment& experiment, Clock& clock, TelemetryWriter& 
         report.host.involuntary_switches = to.involuntary_switches - host_from.involuntary_switches;
       }
       report.stale_samples = experiment.stale_samples();
+      report.controller_not_a_number = experiment.controller_not_a_number();
       report.helper = experiment.helper_active();
       report.helper_samples_lost = experiment.helper_samples_lost();
       report.helper_samples_skipped = experiment.helper_samples_skipped();

@@ -47,7 +47,7 @@ function makePanel(robot) {
   const controllerError = el("span", {class: "error"});
   const show = el("button", {text: "surface"});
   show.onclick = () => {
-    if (surface.hidden) surface.src = robot.controller.surface + "?v=" + encodeURIComponent(panels.get(robot.name).controllerKey);
+    if (surface.hidden) surface.src = panels.get(robot.name).controllerKey;
     surface.hidden = !surface.hidden;
   };
   const choose = (body) => api(`/api/robots/${robot.name}/controller`, body)
@@ -112,13 +112,14 @@ function update(robot) {
   if (robot.last_error) p.error.textContent = robot.last_error;
   p.mode.textContent = "mode " + robot.mode + (robot.mode_note ? ": " + robot.mode_note : "");
   if (robot.controller) {
-    const key = robot.controller.description + "|" + JSON.stringify(robot.gains);
+    // The surface's address changes with anything the surface depends on (the file's text too).
+    const key = robot.controller.surface;
     if (key !== p.controllerKey) {
       p.controllerKey = key;
       p.controller.textContent = robot.controller.description;
       p.root.setAttribute("data-controller", robot.controller.name);
       p.root.setAttribute("data-controller-kind", robot.controller.kind);
-      if (!p.surface.hidden) p.surface.src = robot.controller.surface + "?v=" + encodeURIComponent(key);
+      if (!p.surface.hidden) p.surface.src = key;
     }
   }
   const t = robot.telemetry;

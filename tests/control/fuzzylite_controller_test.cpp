@@ -86,6 +86,8 @@ TEST(FuzzyliteController, BrokenFilesAreRefusedWithTheLineAndWhatIsExpected) {
   no_rules.erase(no_rules.find("  rule: "));
   const std::string bad_term = replaced(good, "term: positive Ramp -18 18", "term: positive Rampe -18 18");
   const std::string bad_rule = replaced(good, "if error is positive and rate is negative", "if error is positive and rate iss negative");
+  const std::string twice = replaced(good, "OutputVariable: u", "InputVariable: error\n  range: -1 1\n  term: any Ramp -1 1\nOutputVariable: u");
+  const std::string highest = replaced(good, "activation: General", "activation: Highest 2");
   const std::string bad_key = replaced(good, "  lock-range: false\n  term: negative Ramp 1200", "  lock-rang: false\n  term: negative Ramp 1200");
   std::string third = replaced(good, "OutputVariable: u", "InputVariable: heading\n  range: 0 360\n  term: any Ramp 0 360\nOutputVariable: u");
   const Case cases[] = {
@@ -97,6 +99,8 @@ TEST(FuzzyliteController, BrokenFilesAreRefusedWithTheLineAndWhatIsExpected) {
       {"unknown key", bad_key, line_number(bad_key, "lock-rang:"), "key <lock-rang> not recognized"},
       {"a third input", third, line_number(third, "InputVariable: heading"), "input 'heading' is not one nxtloop feeds"},
       {"not FLL at all", "hello\n", 1, "expected a colon"},
+      {"an input twice", twice, 0, "3 inputs"},
+      {"an activation that allocates", highest, line_number(highest, "activation: Highest"), "activation Highest allocates"},
   };
   for (const auto& c : cases) {
     SCOPED_TRACE(c.name);
@@ -107,6 +111,27 @@ TEST(FuzzyliteController, BrokenFilesAreRefusedWithTheLineAndWhatIsExpected) {
     EXPECT_NE(load.error.find(c.says), std::string::npos) << load.error;
     EXPECT_EQ(load.error.find('\n'), std::string::npos) << load.error;
   }
+}
+
+TEST(FuzzyliteController, MamdaniWithACentroidAndFirstActivationAllocateNothingEither) {
+  std::string text = to_fll(kOrientation);
+  auto edit = [&](const std::string& a, const std::string& b) { text = replaced(text, a, b); };
+  edit("aggregation: none", "aggregation: Maximum");
+  edit("defuzzifier: WeightedAverage TakagiSugeno", "defuzzifier: Centroid 200");
+  edit("implication: none", "implication: Minimum");
+  edit("activation: General", "activation: First 4 0.0");
+  edit("term: negative Constant -108", "term: negative Triangle -216 -108 0");
+  edit("term: zero Constant 0", "term: zero Triangle -108 0 108");
+  edit("term: positive Constant 108", "term: positive Triangle 0 108 216");
+  auto load = FuzzyliteController::load(text, FuzzyFormat::Fll);
+  ASSERT_TRUE(load.controller) << load.line << ": " << load.error;
+  auto& c = *load.controller;
+  double sum = 0;
+  EXPECT_EQ(nxtloop::testing::allocations_in([&] {
+              for (int i = 0; i < 5000; ++i) sum += c((i % 361) - 180.0, (i % 97) * 13.0 - 600.0);
+            }),
+            0);
+  EXPECT_TRUE(std::isfinite(sum));
 }
 
 TEST(FuzzyliteController, AHoleInTheRulesIsRefused) {
@@ -126,6 +151,11 @@ TEST(FuzzyliteController, ABrokenFisIsRefusedWithItsLine) {
   EXPECT_FALSE(load.controller);
   EXPECT_EQ(load.line, line_number(bad, "trapmff")) << load.error;
   EXPECT_NE(load.error.find("trapmff"), std::string::npos) << load.error;
+  std::string bad_rule = good;
+  bad_rule.replace(bad_rule.find("2 1, 2 (1) : 1"), 14, "2 3, 2 (1) : 1");  // input 2 has no third term
+  load = FuzzyliteController::load(bad_rule, FuzzyFormat::Fis);
+  EXPECT_FALSE(load.controller);
+  EXPECT_EQ(load.line, line_number(bad_rule, "2 3, 2 (1) : 1")) << load.error;
   const std::string renamed = replaced(good, "Name='rate'", "Name='speed'");
   load = FuzzyliteController::load(renamed, FuzzyFormat::Fis);
   EXPECT_FALSE(load.controller);

@@ -187,7 +187,8 @@ TEST(ClassroomApi, TheControllerIsShownAndSetWithTheSameChecks) {
   auto r2 = c.get("/api/robots/r2");
   EXPECT_EQ(r2["controller"]["name"], "fuzzy-pd");
   EXPECT_EQ(r2["controller"]["kind"], "fuzzy-pd");
-  EXPECT_EQ(r2["controller"]["surface"], "/api/robots/r2/surface.png");
+  const std::string surface = r2["controller"]["surface"];
+  EXPECT_EQ(surface.rfind("/api/robots/r2/surface.png?v=", 0), 0u) << surface;
   EXPECT_EQ(c.post("/api/robots/r2/controller", R"({"kind": "pid", "pid": [2, 0, 0.1]})"), 200);
   r2 = c.get("/api/robots/r2");
   EXPECT_EQ(r2["controller"]["kind"], "pid");
@@ -199,6 +200,12 @@ TEST(ClassroomApi, TheControllerIsShownAndSetWithTheSameChecks) {
   r2 = c.get("/api/robots/r2");
   EXPECT_EQ(r2["controller"]["name"], "mine.fll");
   EXPECT_EQ(r2["controller"]["kind"], "fll");
+  // The surface's address follows the file's text: the same name, another text, another one.
+  const std::string first = r2["controller"]["surface"];
+  std::string edited = text.str();
+  edited.replace(edited.find("Constant 30"), 11, "Constant 35");
+  EXPECT_EQ(c.post("/api/robots/r2/controller", json{{"kind", "fll"}, {"name", "mine.fll"}, {"text", edited}}.dump()), 200);
+  EXPECT_NE(c.get("/api/robots/r2")["controller"]["surface"], first);
   // A broken file: 400, the line, and nothing changed.
   std::string broken = text.str(), body;
   broken.replace(broken.find("InputVariable: rate"), 19, "InputVariable: speed");
@@ -210,16 +217,19 @@ TEST(ClassroomApi, TheControllerIsShownAndSetWithTheSameChecks) {
   EXPECT_EQ(c.post("/api/robots/r2/controller", R"({"kind": "pid", "pid": [1, 2]})"), 400);
   EXPECT_EQ(c.get("/api/robots/r2")["controller"]["name"], "mine.fll");
   // The surface, drawn by nxtloop surface's script.
-  auto png = c.client->Get("/api/robots/r2/surface.png");
+  auto png = c.client->Get(c.get("/api/robots/r2")["controller"]["surface"].get<std::string>());
   ASSERT_TRUE(png);
   ASSERT_EQ(png->status, 200) << png->body;
   EXPECT_EQ(png->get_header_value("Content-Type"), "image/png");
   EXPECT_EQ(png->body.substr(1, 3), "PNG");
-  // A running robot restarts with its new controller and runs on.
-  EXPECT_EQ(c.post("/api/robots/r1/controller", json{{"kind", "fll"}, {"name", "mine.fll"}, {"text", text.str()}}.dump()), 200);
+  // A running robot restarts with its new controller (a new run, a new CSV) and runs on.
+  ASSERT_TRUE(c.eventually([&] { return c.get("/api/robots/r1")["telemetry"].is_object(); }));
+  const auto before = c.get("/api/robots/r1")["csv"].get<std::string>();
+  EXPECT_EQ(c.post("/api/robots/r1/controller", json{{"kind", "fll"}, {"name", "Mine.FLL"}, {"text", text.str()}}.dump()), 200);
   ASSERT_TRUE(c.eventually([&] {
     auto r1 = c.get("/api/robots/r1");
-    return r1["controller"]["name"] == "mine.fll" && r1["state"] == "running" && r1["telemetry"].is_object();
+    return r1["controller"]["name"] == "Mine.FLL" && r1["state"] == "running" && r1["csv"] != before &&
+           r1["telemetry"].is_object();
   }));
 }
 

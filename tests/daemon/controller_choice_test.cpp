@@ -29,8 +29,9 @@ struct Cycle {
   double u_ctl = 0, u = 0, power_a = 0, power_b = 0, error_deg = 0;
 };
 
-// Every cycle of one run on the in-process emulated brick (simulated clock, 100 Hz).
-std::vector<Cycle> run(ExperimentConfig cfg, int cycles) {
+// Every cycle of one run on the in-process emulated brick (simulated clock, 100 Hz);
+// `finished`, if given, says whether the experiment ended by itself (a path's last waypoint).
+std::vector<Cycle> run(ExperimentConfig cfg, int cycles, bool* finished = nullptr) {
   sim::SimClock clock;
   sim::InProcessBrick emu{sim::InProcessBrickOptions{}, clock};
   protocol::BrickClient client{emu.link()};
@@ -45,6 +46,7 @@ std::vector<Cycle> run(ExperimentConfig cfg, int cycles) {
     if (!e.cycle(static_cast<std::uint64_t>(k), row)) break;
     out.push_back({row.u_ctl, row.u, row.power_a, row.power_b, row.error_deg});
   }
+  if (finished) *finished = e.finished();
   return out;
 }
 
@@ -132,8 +134,9 @@ TEST(ControllerChoice, TheNineRuleExampleRunsBothExperimentsAt100Hz) {
   EXPECT_GT(std::abs(turn.front().error_deg), 80);
   for (std::size_t k = 200; k < turn.size(); ++k) EXPECT_LE(std::abs(turn[k].error_deg), 2) << k;
   cfg.kind = ExperimentKind::Path;
-  const auto drive = run(cfg, 6000);
-  EXPECT_LT(drive.size(), 6000u) << "the path did not reach its last waypoint in 60 s";
+  bool arrived = false;
+  const auto drive = run(cfg, 6000, &arrived);
+  EXPECT_TRUE(arrived) << "the path did not reach its last waypoint in 60 s (" << drive.size() << " cycles)";
 }
 
 TEST(ControllerChoice, SpecsAndPidGains) {
