@@ -5,8 +5,8 @@
 // the link's, not this machine's).
 #include <benchmark/benchmark.h>
 
-#include "daemon/experiment.hpp"
-#include "daemon/run_loop.hpp"
+#include "daemon/loop/experiment.hpp"
+#include "daemon/loop/run_loop.hpp"
 #include "protocol/codec.hpp"
 #include "sim/memory_link.hpp"
 #include "sim/sim_clock.hpp"

@@ -1,21 +1,27 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
 # Robots as running things, and the programs.
+# Three parts, one library (each folder's README says what it owns and may include):
+#   loop/     a robot's real-time loop: the experiment's cycle, the fixed-rate loop and its
+#             failsafe, the telemetry writer, the brick connection, the controller choice
+#   cli/      the nxtloop commands (run, compare, fuzzy, surface, export, info, helper)
+#   service/  nxtloopd: the classroom configuration, robots as running things, the HTTP
+#             server and API, the dashboard
 add_library(nxtloop_daemon STATIC
-  brick_connection.cpp
-  classroom_config.cpp
-  classroom_robot.cpp
-  compare_command.cpp
-  controller_choice.cpp
-  experiment.cpp
-  fuzzy_commands.cpp
-  helper_command.cpp
-  helper_scripts.cpp
-  http_api.cpp
-  http_server.cpp
-  info_command.cpp
-  run_command.cpp
-  run_loop.cpp
-  telemetry.cpp
+  loop/brick_connection.cpp
+  loop/controller_choice.cpp
+  loop/experiment.cpp
+  loop/run_loop.cpp
+  loop/telemetry.cpp
+  cli/compare_command.cpp
+  cli/fuzzy_commands.cpp
+  cli/helper_command.cpp
+  cli/helper_scripts.cpp
+  cli/info_command.cpp
+  cli/run_command.cpp
+  service/classroom_config.cpp
+  service/classroom_robot.cpp
+  service/http_api.cpp
+  service/http_server.cpp
 )
 target_compile_definitions(nxtloop_daemon PRIVATE
   NXTLOOP_SOURCE_SCRIPTS="${PROJECT_SOURCE_DIR}/scripts"
@@ -28,13 +34,13 @@ target_link_libraries(nxtloop_daemon PUBLIC nxtloop_protocol nxtloop_control nxt
   PRIVATE nxtloop_warnings tomlplusplus::tomlplusplus nlohmann_json::nlohmann_json PkgConfig::HTTPLIB
   OpenSSL::SSL)
 
-add_executable(nxtloop nxtloop_main.cpp)
+add_executable(nxtloop cli/nxtloop_main.cpp)
 target_link_libraries(nxtloop PRIVATE nxtloop_daemon CLI11::CLI11 nxtloop_warnings)
 target_compile_definitions(nxtloop PRIVATE NXTLOOP_VERSION="${PROJECT_VERSION}")
 install(TARGETS nxtloop RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 install(PROGRAMS ${PROJECT_SOURCE_DIR}/scripts/plot_surface.py ${PROJECT_SOURCE_DIR}/scripts/plot_run.py ${PROJECT_SOURCE_DIR}/scripts/plot_compare.py DESTINATION ${CMAKE_INSTALL_DATADIR}/nxtloop/scripts)
 
-add_executable(nxtloopd nxtloopd_main.cpp)
+add_executable(nxtloopd service/nxtloopd_main.cpp)
 target_link_libraries(nxtloopd PRIVATE nxtloop_daemon CLI11::CLI11 nxtloop_warnings)
 target_compile_definitions(nxtloopd PRIVATE NXTLOOP_VERSION="${PROJECT_VERSION}")
 install(TARGETS nxtloopd RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
@@ -66,8 +72,8 @@ set(dashboard_sources index.html dashboard.js dashboard.css)
 set(dashboard_outputs)
 foreach(f IN LISTS dashboard_sources)
   add_custom_command(OUTPUT ${dashboard_dir}/${f}
-    COMMAND ${CMAKE_COMMAND} -E copy ${CMAKE_CURRENT_SOURCE_DIR}/dashboard/${f} ${dashboard_dir}/${f}
-    DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/dashboard/${f} VERBATIM)
+    COMMAND ${CMAKE_COMMAND} -E copy ${CMAKE_CURRENT_SOURCE_DIR}/service/dashboard/${f} ${dashboard_dir}/${f}
+    DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/service/dashboard/${f} VERBATIM)
   list(APPEND dashboard_outputs ${dashboard_dir}/${f})
 endforeach()
 add_custom_target(dashboard ALL DEPENDS ${dashboard_outputs} ${dashboard_dir}/vendor/uPlot.iife.min.js)

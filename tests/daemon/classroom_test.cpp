@@ -3,11 +3,11 @@
 // stream, the token, a robot whose link drops reconnecting and resuming.
 // Eigen (through the daemon's headers) before httplib.h: <resolv.h>, which httplib pulls in,
 // defines a macro `_res` that Eigen uses as a parameter name.
-#include "daemon/classroom_config.hpp"
-#include "daemon/controller_choice.hpp"
-#include "daemon/classroom_robot.hpp"
-#include "daemon/http_api.hpp"
-#include "daemon/http_server.hpp"
+#include "daemon/service/classroom_config.hpp"
+#include "daemon/loop/controller_choice.hpp"
+#include "daemon/service/classroom_robot.hpp"
+#include "daemon/service/http_api.hpp"
+#include "daemon/service/http_server.hpp"
 
 #include <gtest/gtest.h>
 #include <httplib.h>

@@ -11,9 +11,9 @@
 #include <sstream>
 
 #include "control/fuzzy_pd_export.hpp"
-#include "daemon/compare_command.hpp"
-#include "daemon/controller_choice.hpp"
-#include "daemon/experiment.hpp"
+#include "daemon/cli/compare_command.hpp"
+#include "daemon/loop/controller_choice.hpp"
+#include "daemon/loop/experiment.hpp"
 #include "sim/memory_link.hpp"
 #include "sim/sim_clock.hpp"
 #include "tests/support/child_process.hpp"

@@ -3,7 +3,7 @@
 // cycle's thread (the telemetry writer's thread may allocate; it is not the cycle).
 #include <gtest/gtest.h>
 
-#include "daemon/experiment.hpp"
+#include "daemon/loop/experiment.hpp"
 #include "protocol/helper_client.hpp"
 #include "sim/memory_link.hpp"
 #include "sim/sim_clock.hpp"

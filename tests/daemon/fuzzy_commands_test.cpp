@@ -7,7 +7,7 @@
 #include <fstream>
 #include <sstream>
 
-#include "daemon/fuzzy_commands.hpp"
+#include "daemon/cli/fuzzy_commands.hpp"
 
 namespace nxtloop::daemon {
 namespace {

@@ -13,7 +13,7 @@
 #include <cstdio>
 #include <thread>
 
-#include "daemon/brick_connection.hpp"
+#include "daemon/loop/brick_connection.hpp"
 #include "protocol/brick_client.hpp"
 #include "protocol/brick_spec.hpp"
 #include "protocol/helper_client.hpp"

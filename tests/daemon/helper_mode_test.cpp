@@ -10,8 +10,8 @@
 #include <cstdio>
 #include <optional>
 
-#include "daemon/experiment.hpp"
-#include "daemon/run_loop.hpp"
+#include "daemon/loop/experiment.hpp"
+#include "daemon/loop/run_loop.hpp"
 #include "protocol/helper_client.hpp"
 #include "sim/memory_link.hpp"
 #include "sim/sim_clock.hpp"

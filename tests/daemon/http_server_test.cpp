@@ -3,7 +3,7 @@
 // that hold no worker (up to the limit, then 503), control requests ahead of queries, slow
 // senders and slow readers cut off, TLS. Nothing here asserts a wall-clock time: waits are
 // for events, bounded only so that a broken server fails the test instead of hanging it.
-#include "daemon/http_server.hpp"
+#include "daemon/service/http_server.hpp"
 #include "tests/support/raw_http_client.hpp"
 
 #include <arpa/inet.h>

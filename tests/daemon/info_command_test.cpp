@@ -10,7 +10,7 @@
 #include <cstdio>
 #include <string>
 
-#include "daemon/info_command.hpp"
+#include "daemon/cli/info_command.hpp"
 
 namespace nxtloop::daemon {
 namespace {

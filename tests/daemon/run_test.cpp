@@ -10,7 +10,7 @@
 #include <sstream>
 #include <thread>
 
-#include "daemon/run_command.hpp"
+#include "daemon/cli/run_command.hpp"
 #include "sim/memory_link.hpp"
 #include "sim/sim_clock.hpp"
 

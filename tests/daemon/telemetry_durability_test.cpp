@@ -5,7 +5,7 @@
 // kernel accepts again; a torn tail is mended. Real kernel refusals: RLIMIT_FSIZE (EFBIG)
 // and /dev/full (ENOSPC); each gtest case runs in its own process under ctest, so the
 // limit is this test's alone.
-#include "daemon/telemetry.hpp"
+#include "daemon/loop/telemetry.hpp"
 
 #include <sys/resource.h>
 #include <unistd.h>

@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
-#include "daemon/run_loop.hpp"
+#include "daemon/loop/run_loop.hpp"
 
 #include <fmt/format.h>
 

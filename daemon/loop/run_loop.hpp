@@ -16,8 +16,8 @@
 #include <string>
 #include <vector>
 
-#include "daemon/experiment.hpp"
-#include "daemon/telemetry.hpp"
+#include "daemon/loop/experiment.hpp"
+#include "daemon/loop/telemetry.hpp"
 #include "protocol/clock.hpp"
 
 namespace nxtloop::daemon {

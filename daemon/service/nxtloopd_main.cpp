@@ -7,10 +7,10 @@
 #include <csignal>
 #include <thread>
 
-#include "daemon/classroom_config.hpp"
-#include "daemon/classroom_robot.hpp"
-#include "daemon/http_api.hpp"
-#include "daemon/telemetry.hpp"
+#include "daemon/service/classroom_config.hpp"
+#include "daemon/service/classroom_robot.hpp"
+#include "daemon/service/http_api.hpp"
+#include "daemon/loop/telemetry.hpp"
 #include "protocol/logging.hpp"
 
 int main(int argc, char** argv) {

@@ -25,9 +25,9 @@
 #include <string>
 #include <thread>
 
-#include "daemon/classroom_config.hpp"
-#include "daemon/run_loop.hpp"
-#include "daemon/telemetry.hpp"
+#include "daemon/service/classroom_config.hpp"
+#include "daemon/loop/run_loop.hpp"
+#include "daemon/loop/telemetry.hpp"
 #include "sim/fault_plan.hpp"
 
 namespace nxtloop::daemon {
@@ -80,7 +80,7 @@ class ClassroomRobot {
   void set_target(double deg);
   void set_waypoints(std::vector<Eigen::Vector2d> w);
   void set_gains(double ge, double gr, double gu);
-  // The controller (daemon/controller_choice.hpp), checked by the caller; a running robot
+  // The controller (daemon/loop/controller_choice.hpp), checked by the caller; a running robot
   // restarts with it.
   void set_controller(ControllerChoice controller);
 

@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
-#include "daemon/helper_scripts.hpp"
+#include "daemon/cli/helper_scripts.hpp"
 
 #include <spawn.h>
 #include <sys/stat.h>

@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
-#include "daemon/http_server.hpp"
+#include "daemon/service/http_server.hpp"
 
 #include <arpa/inet.h>
 #include <fcntl.h>

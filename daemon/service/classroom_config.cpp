@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
-#include "daemon/classroom_config.hpp"
+#include "daemon/service/classroom_config.hpp"
 
 #include <fmt/format.h>
 

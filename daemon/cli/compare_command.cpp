@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
-#include "daemon/compare_command.hpp"
+#include "daemon/cli/compare_command.hpp"
 
 #include <fmt/format.h>
 
@@ -9,8 +9,8 @@
 #include <filesystem>
 #include <fstream>
 
-#include "daemon/controller_choice.hpp"
-#include "daemon/helper_scripts.hpp"
+#include "daemon/loop/controller_choice.hpp"
+#include "daemon/cli/helper_scripts.hpp"
 
 namespace nxtloop::daemon {
 namespace {

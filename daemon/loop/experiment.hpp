@@ -33,8 +33,8 @@
 #include "control/odometry.hpp"
 #include "control/orientation_law.hpp"
 #include "control/path_tracker.hpp"
-#include "daemon/controller_choice.hpp"
-#include "daemon/telemetry.hpp"
+#include "daemon/loop/controller_choice.hpp"
+#include "daemon/loop/telemetry.hpp"
 #include "protocol/brick_client.hpp"
 #include "protocol/helper_client.hpp"
 #include "protocol/hitechnic_compass.hpp"
@@ -68,7 +68,7 @@ struct ExperimentConfig {
   // API), in the law's own units: per sample for the paper's law, per degree a second for
   // the compensated one. Not given: each law's defaults (control/README.md section 6).
   bool gains_given = false;
-  // The controller both laws call (daemon/controller_choice.hpp): the fuzzy PD with the
+  // The controller both laws call (daemon/loop/controller_choice.hpp): the fuzzy PD with the
   // gains above, the PID, or a fuzzy system from a file.
   ControllerChoice controller;
   std::uint64_t max_cycles = 300;  // 0: no limit

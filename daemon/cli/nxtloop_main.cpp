@@ -15,11 +15,11 @@
 #include <limits>
 #include <optional>
 
-#include "daemon/compare_command.hpp"
-#include "daemon/fuzzy_commands.hpp"
-#include "daemon/helper_command.hpp"
-#include "daemon/info_command.hpp"
-#include "daemon/run_command.hpp"
+#include "daemon/cli/compare_command.hpp"
+#include "daemon/cli/fuzzy_commands.hpp"
+#include "daemon/cli/helper_command.hpp"
+#include "daemon/cli/info_command.hpp"
+#include "daemon/cli/run_command.hpp"
 #include "protocol/brick_spec.hpp"
 #include "protocol/logging.hpp"
 #include "sim/link_latency.hpp"

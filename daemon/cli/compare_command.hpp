@@ -10,7 +10,7 @@
 #include <string>
 #include <vector>
 
-#include "daemon/run_command.hpp"
+#include "daemon/cli/run_command.hpp"
 
 namespace nxtloop::daemon {
 

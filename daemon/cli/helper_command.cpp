@@ -1,10 +1,10 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
-#include "daemon/helper_command.hpp"
+#include "daemon/cli/helper_command.hpp"
 
 #include <fmt/format.h>
 #include <unistd.h>
 
-#include "daemon/brick_connection.hpp"
+#include "daemon/loop/brick_connection.hpp"
 #include "protocol/brick_client.hpp"
 #include "protocol/helper_client.hpp"
 

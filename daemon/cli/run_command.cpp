@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
-#include "daemon/run_command.hpp"
+#include "daemon/cli/run_command.hpp"
 
 #include <fmt/format.h>
 #include <unistd.h>
@@ -10,8 +10,8 @@
 #include <csignal>
 #include <filesystem>
 
-#include "daemon/brick_connection.hpp"
-#include "daemon/helper_scripts.hpp"
+#include "daemon/loop/brick_connection.hpp"
+#include "daemon/cli/helper_scripts.hpp"
 #include "protocol/brick_client.hpp"
 #include "protocol/helper_client.hpp"
 #include "sim/robot_config.hpp"

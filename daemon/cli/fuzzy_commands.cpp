@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
-#include "daemon/fuzzy_commands.hpp"
+#include "daemon/cli/fuzzy_commands.hpp"
 
 #include <fmt/format.h>
 
@@ -12,7 +12,7 @@
 #include <vector>
 
 #include "control/fuzzy_pd_export.hpp"
-#include "daemon/helper_scripts.hpp"
+#include "daemon/cli/helper_scripts.hpp"
 
 namespace nxtloop::daemon {
 namespace {

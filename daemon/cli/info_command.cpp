@@ -1,9 +1,9 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
-#include "daemon/info_command.hpp"
+#include "daemon/cli/info_command.hpp"
 
 #include <fmt/format.h>
 
-#include "daemon/brick_connection.hpp"
+#include "daemon/loop/brick_connection.hpp"
 #include "protocol/brick_client.hpp"
 #include "protocol/hitechnic_compass.hpp"
 

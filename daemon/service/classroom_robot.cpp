@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
-#include "daemon/classroom_robot.hpp"
+#include "daemon/service/classroom_robot.hpp"
 
 #include <fmt/chrono.h>
 #include <fmt/format.h>
@@ -7,8 +7,8 @@
 #include <csignal>
 #include <filesystem>
 
-#include "daemon/brick_connection.hpp"
-#include "daemon/run_loop.hpp"
+#include "daemon/loop/brick_connection.hpp"
+#include "daemon/loop/run_loop.hpp"
 #include "protocol/logging.hpp"
 
 namespace nxtloop::daemon {

@@ -11,7 +11,7 @@
 // nothing; an unknown robot 404; bodies over 16 KiB 413. With a token, every request needs
 // "Authorization: Bearer <token>" (compared in constant time), else 401. POST .../stop
 // answers when the run has ended (at most a second): {"ok", "state", "motors_stopped"}.
-// The sockets, streams, timeouts and the order requests are served in: daemon/http_server.hpp.
+// The sockets, streams, timeouts and the order requests are served in: daemon/service/http_server.hpp.
 #pragma once
 
 #include <memory>
@@ -19,8 +19,8 @@
 #include <string>
 #include <vector>
 
-#include "daemon/classroom_config.hpp"
-#include "daemon/classroom_robot.hpp"
+#include "daemon/service/classroom_config.hpp"
+#include "daemon/service/classroom_robot.hpp"
 
 #include "protocol/result.hpp"
 

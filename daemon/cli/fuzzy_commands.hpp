@@ -10,7 +10,7 @@
 #include <string>
 
 #include "control/fuzzy_pd.hpp"
-#include "daemon/controller_choice.hpp"
+#include "daemon/loop/controller_choice.hpp"
 
 namespace nxtloop::daemon {
 
@@ -27,7 +27,7 @@ struct SurfaceOptions {
 int run_surface(const control::FuzzyPdParams& params, control::FuzzyPdMethod method, const SurfaceOptions& options,
                 std::FILE* out, std::FILE* err);
 
-// The surface of any controller (daemon/controller_choice.hpp) over the raw inputs the loop
+// The surface of any controller (daemon/loop/controller_choice.hpp) over the raw inputs the loop
 // feeds: a file's over its inputs' ranges; the PID's over error +-180 degrees and rate
 // +-span L / Gr (its integral reset at each point); the fuzzy PD's as run_surface draws it.
 int run_controller_surface(const ControllerChoice& controller, const control::FuzzyPdParams& params,

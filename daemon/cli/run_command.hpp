@@ -6,8 +6,8 @@
 #include <cstdio>
 #include <string>
 
-#include "daemon/experiment.hpp"
-#include "daemon/run_loop.hpp"
+#include "daemon/loop/experiment.hpp"
+#include "daemon/loop/run_loop.hpp"
 #include "sim/fault_plan.hpp"
 
 namespace nxtloop::daemon {

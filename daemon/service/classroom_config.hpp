@@ -6,7 +6,7 @@
 #include <string>
 #include <vector>
 
-#include "daemon/experiment.hpp"
+#include "daemon/loop/experiment.hpp"
 #include "protocol/result.hpp"
 
 namespace nxtloop::daemon {

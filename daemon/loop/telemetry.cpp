@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
-#include "daemon/telemetry.hpp"
+#include "daemon/loop/telemetry.hpp"
 
 #include <fmt/format.h>
 

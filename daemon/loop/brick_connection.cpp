@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
-#include "daemon/brick_connection.hpp"
+#include "daemon/loop/brick_connection.hpp"
 
 namespace nxtloop::daemon {
 

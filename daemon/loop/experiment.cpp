@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
-#include "daemon/experiment.hpp"
+#include "daemon/loop/experiment.hpp"
 
 #include <fmt/format.h>
 

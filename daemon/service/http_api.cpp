@@ -1,8 +1,8 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
-#include "daemon/http_api.hpp"
+#include "daemon/service/http_api.hpp"
 
-#include "daemon/fuzzy_commands.hpp"
-#include "daemon/http_server.hpp"
+#include "daemon/cli/fuzzy_commands.hpp"
+#include "daemon/service/http_server.hpp"
 
 #include <fmt/format.h>
 #include <httplib.h>

@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
-#include "daemon/controller_choice.hpp"
+#include "daemon/loop/controller_choice.hpp"
 
 #include <fmt/format.h>
 
