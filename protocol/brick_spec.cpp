@@ -29,6 +29,14 @@ bool valid_bt_address(std::string_view a) {
 
 }  // namespace
 
+bool valid_bt_adapter(std::string_view a) {
+  if (valid_bt_address(a)) return true;
+  if (a.size() < 4 || a.size() > 6) return false;
+  std::string lower{a.substr(0, 3)};
+  for (auto& c : lower) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return lower == "hci" && std::all_of(a.begin() + 3, a.end(), [](char c) { return std::isdigit(static_cast<unsigned char>(c)); });
+}
+
 Result<BrickSpec, std::string> parse_brick_spec(std::string_view text) {
   if (text == "emu") return BrickSpec{EmulatorSpec{}};
   if (text == "usb") return BrickSpec{UsbSpec{}};
@@ -49,10 +57,21 @@ Result<BrickSpec, std::string> parse_brick_spec(std::string_view text) {
     return BrickSpec{UsbSpec{serial}};
   }
   if (kind == "bt") {
-    if (!valid_bt_address(rest)) return bad(text, "a Bluetooth address looks like 00:16:53:0A:0B:0C");
-    std::string address{rest};
+    std::string adapter;
+    std::string_view remote = rest;
+    if (const auto slash = rest.find('/'); slash != std::string_view::npos) {
+      adapter = std::string{rest.substr(0, slash)};
+      remote = rest.substr(slash + 1);
+      for (auto& c : adapter) c = static_cast<char>(std::toupper(static_cast<unsigned char>(c)));
+      if (!valid_bt_adapter(adapter)) {
+        return bad(text, "an adapter is hciN or its address, as in bt:hci1/00:16:53:0A:0B:0C");
+      }
+      if (adapter.rfind("HCI", 0) == 0) adapter = "hci" + adapter.substr(3);
+    }
+    if (!valid_bt_address(remote)) return bad(text, "a Bluetooth address looks like 00:16:53:0A:0B:0C");
+    std::string address{remote};
     for (auto& c : address) c = static_cast<char>(std::toupper(static_cast<unsigned char>(c)));
-    return BrickSpec{BluetoothSpec{address}};
+    return BrickSpec{BluetoothSpec{address, adapter}};
   }
   if (kind == "tty") return BrickSpec{TtySpec{std::string{rest}}};
   if (kind == "tcp") {
@@ -81,7 +100,9 @@ Result<BrickSpec, std::string> parse_brick_spec(std::string_view text) {
 std::string to_string(const BrickSpec& spec) {
   struct Visitor {
     std::string operator()(const UsbSpec& s) const { return s.serial.empty() ? "usb" : "usb:" + s.serial; }
-    std::string operator()(const BluetoothSpec& s) const { return "bt:" + s.address; }
+    std::string operator()(const BluetoothSpec& s) const {
+      return "bt:" + (s.adapter.empty() ? std::string{} : s.adapter + "/") + s.address;
+    }
     std::string operator()(const TtySpec& s) const { return "tty:" + s.path; }
     std::string operator()(const TcpSpec& s) const {
       const bool v6 = s.host.find(':') != std::string::npos;

@@ -1,6 +1,8 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
 // The one string that names a brick wherever one is asked for (architecture.md):
-//   usb | usb:<serial> | bt:<address> | tty:<path> | tcp:<host>:<port> | emu
+//   usb | usb:<serial> | bt:<address> | bt:<adapter>/<address> | tty:<path> |
+//   tcp:<host>:<port> | emu
+// where a Bluetooth adapter is named as the kernel names it (hci1) or by its address.
 #pragma once
 
 #include <cstdint>
@@ -13,7 +15,7 @@
 namespace nxtloop::protocol {
 
 inline constexpr std::string_view kBrickSpecForms =
-    "usb, usb:<serial>, bt:<address>, tty:<path>, tcp:<host>:<port> or emu";
+    "usb, usb:<serial>, bt:<address>, bt:<adapter>/<address>, tty:<path>, tcp:<host>:<port> or emu";
 
 struct UsbSpec {
   std::string serial;  // normalized; empty for the first NXT found
@@ -21,6 +23,9 @@ struct UsbSpec {
 };
 struct BluetoothSpec {
   std::string address;  // "00:16:53:0A:0B:0C", upper case
+  // The local adapter the connection leaves from: "hci1", or its address (upper case);
+  // empty: the one BlueZ picks (the first adapter that is up, hci0 on most machines).
+  std::string adapter;
   friend bool operator==(const BluetoothSpec&, const BluetoothSpec&) = default;
 };
 struct TtySpec {
@@ -37,6 +42,9 @@ struct EmulatorSpec {
 };
 
 using BrickSpec = std::variant<UsbSpec, BluetoothSpec, TtySpec, TcpSpec, EmulatorSpec>;
+
+// "hci1" (any case) or an adapter's address "00:1A:7D:DA:71:13".
+bool valid_bt_adapter(std::string_view adapter);
 
 // A malformed spec gives a message that shows the accepted forms.
 Result<BrickSpec, std::string> parse_brick_spec(std::string_view text);

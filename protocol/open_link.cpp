@@ -13,7 +13,7 @@ Result<std::unique_ptr<Link>> open_link(const BrickSpec& spec, const LinkOptions
     const LinkOptions& options;
     Result<std::unique_ptr<Link>> operator()(const UsbSpec& s) const { return open_usb(s.serial); }
     Result<std::unique_ptr<Link>> operator()(const BluetoothSpec& s) const {
-      return open_rfcomm(s.address, options.connect_timeout);
+      return open_rfcomm(s.address, s.adapter, options.connect_timeout);
     }
     Result<std::unique_ptr<Link>> operator()(const TtySpec& s) const { return open_serial(s.path); }
     Result<std::unique_ptr<Link>> operator()(const TcpSpec& s) const {

@@ -5,6 +5,7 @@
 #include <sys/socket.h>
 
 #include <bluetooth/bluetooth.h>
+#include <bluetooth/hci.h>
 #include <bluetooth/rfcomm.h>
 
 #include <cerrno>
@@ -172,6 +173,97 @@ TEST(RfcommLink, NoBluetoothStackIsAClearError) {
   EXPECT_EQ(link.error().code, Errc::NotSupported);
   EXPECT_EQ(link.error().sys_code, EAFNOSUPPORT);
   EXPECT_NE(link.error().message().find("Bluetooth is not available on this machine"), std::string::npos);
+}
+
+// The kernel played by the test: its adapters, and a socketpair for the RFCOMM socket.
+class FakeBluetooth final : public BluetoothSystem {
+ public:
+  std::vector<BluetoothAdapter> list{{"hci0", "00:1A:7D:DA:71:01", true},
+                                     {"hci1", "00:1A:7D:DA:71:02", true},
+                                     {"hci2", "00:1A:7D:DA:71:03", false}};
+  std::vector<std::string> calls;  // in order: "socket", "bind ADDRESS", "connect ADDRESS"
+  int bind_errno = 0;
+  UniqueFd peer;
+  int rfcomm_socket() override {
+    calls.push_back("socket");
+    auto [a, b] = socket_pair();
+    peer = std::move(b);
+    return a.release();
+  }
+  int bind(int, const std::string& address) override {
+    calls.push_back("bind " + address);
+    if (bind_errno != 0) {
+      errno = bind_errno;
+      return -1;
+    }
+    return 0;
+  }
+  Result<void> connect(const UniqueFd&, const std::string& address, Milliseconds) override {
+    calls.push_back("connect " + address);
+    return {};
+  }
+  Result<std::vector<BluetoothAdapter>> adapters() override { return list; }
+};
+
+TEST(RfcommLink, ANamedAdapterIsBoundBeforeTheConnection) {
+  FakeBluetooth bt;
+  auto link = open_rfcomm("00:16:53:0A:0B:0C", "hci1", Milliseconds{100}, bt);
+  ASSERT_TRUE(link.ok()) << link.error().message();
+  EXPECT_EQ(bt.calls, (std::vector<std::string>{"socket", "bind 00:1A:7D:DA:71:02", "connect 00:16:53:0A:0B:0C"}));
+  EXPECT_EQ((*link)->name(), "bt:hci1/00:16:53:0A:0B:0C");
+  // The socket is the link's: a telegram written reaches the far end, framed.
+  BrickClient client{**link};
+  ASSERT_TRUE(client.send(KeepAlive{}).ok());
+  EXPECT_EQ(read_some(bt.peer.get(), 4), (Bytes{0x02, 0x00, 0x80, 0x0D}));
+}
+
+TEST(RfcommLink, AnAdapterByItsAddressNeedsNoList) {
+  FakeBluetooth bt;
+  bt.list.clear();
+  auto link = open_rfcomm("00:16:53:0A:0B:0C", "00:1A:7D:DA:71:09", Milliseconds{100}, bt);
+  ASSERT_TRUE(link.ok()) << link.error().message();
+  EXPECT_EQ(bt.calls, (std::vector<std::string>{"socket", "bind 00:1A:7D:DA:71:09", "connect 00:16:53:0A:0B:0C"}));
+}
+
+TEST(RfcommLink, NoAdapterNamedMeansNoBind) {
+  FakeBluetooth bt;
+  auto link = open_rfcomm("00:16:53:0A:0B:0C", "", Milliseconds{100}, bt);
+  ASSERT_TRUE(link.ok()) << link.error().message();
+  EXPECT_EQ(bt.calls, (std::vector<std::string>{"socket", "connect 00:16:53:0A:0B:0C"}));
+}
+
+TEST(RfcommLink, AnAdapterThatIsAbsentDownOrWithoutTheAddressIsAClearError) {
+  FakeBluetooth bt;
+  auto absent = open_rfcomm("00:16:53:0A:0B:0C", "hci7", Milliseconds{100}, bt);
+  ASSERT_FALSE(absent.ok());
+  EXPECT_EQ(absent.error().code, Errc::NoDevice);
+  EXPECT_NE(absent.error().message().find("nxtloop adapters"), std::string::npos) << absent.error().message();
+  EXPECT_TRUE(bt.calls.empty()) << "no socket before the adapter is known";
+  auto down = open_rfcomm("00:16:53:0A:0B:0C", "hci2", Milliseconds{100}, bt);
+  ASSERT_FALSE(down.ok());
+  EXPECT_NE(down.error().message().find("is down"), std::string::npos) << down.error().message();
+  bt.bind_errno = EADDRNOTAVAIL;
+  auto unbound = open_rfcomm("00:16:53:0A:0B:0C", "00:1A:7D:DA:71:09", Milliseconds{100}, bt);
+  ASSERT_FALSE(unbound.ok());
+  EXPECT_EQ(unbound.error().code, Errc::NoDevice);
+  EXPECT_EQ(unbound.error().sys_code, EADDRNOTAVAIL);
+  EXPECT_EQ(bt.calls.back(), "bind 00:1A:7D:DA:71:09") << "no connect after a failed bind";
+}
+
+TEST(RfcommLink, ListingAdaptersWithoutABluetoothStackIsAClearError) {
+  const int probe = ::socket(AF_BLUETOOTH, SOCK_RAW, BTPROTO_HCI);
+  if (probe >= 0) {
+    ::close(probe);
+    GTEST_SKIP() << "this machine has Bluetooth; the missing-stack path cannot be shown here";
+  }
+  auto list = list_bluetooth_adapters();
+  ASSERT_FALSE(list.ok());
+  EXPECT_EQ(list.error().code, Errc::NotSupported);
+  EXPECT_EQ(list.error().sys_code, EAFNOSUPPORT);
+  // And a named adapter is looked up in that list: the same clear error.
+  auto link = open_rfcomm("00:16:53:0A:0B:0C", "hci1", Milliseconds{100});
+  ASSERT_FALSE(link.ok());
+  EXPECT_EQ(link.error().code, Errc::NotSupported);
 }
 
 TEST(RfcommLink, RefusesAMalformedAddress) {
