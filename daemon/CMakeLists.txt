@@ -12,6 +12,7 @@ add_library(nxtloop_daemon STATIC
   loop/experiment.cpp
   loop/run_loop.cpp
   loop/telemetry.cpp
+  cli/adapters_command.cpp
   cli/compare_command.cpp
   cli/fuzzy_commands.cpp
   cli/helper_command.cpp

@@ -15,6 +15,7 @@
 #include <limits>
 #include <optional>
 
+#include "daemon/cli/adapters_command.hpp"
 #include "daemon/cli/compare_command.hpp"
 #include "daemon/cli/fuzzy_commands.hpp"
 #include "daemon/cli/helper_command.hpp"
@@ -446,6 +447,11 @@ int main(int argc, char** argv) {
   RunCli compare_orient, compare_path;
   auto [compare_orient_cmd, compare_path_cmd] = add_experiment_commands(compare_cmd, compare_orient, compare_path, true);
 
+  daemon::AdaptersOptions adapters_opts;
+  auto* adapters_cmd = app.add_subcommand(
+      "adapters", "List the Bluetooth adapters, and which robots of a classroom use each (at most 7 an adapter)");
+  adapters_cmd->add_option("--config", adapters_opts.config, "nxtloopd's configuration, to count its robots per adapter");
+
   daemon::HelperOptions helper_opts;
   int helper_timeout_ms = 1000;
   auto* helper_cmd = app.add_subcommand(
@@ -467,7 +473,7 @@ int main(int argc, char** argv) {
 
   // Every subcommand takes --log-level too, wherever it is written.
   for (auto* cmd : {info_cmd, fuzzy_cmd, surface_cmd, export_cmd, orient_cmd, path_cmd, compare_orient_cmd,
-                    compare_path_cmd, helper_cmd}) {
+                    compare_path_cmd, adapters_cmd, helper_cmd}) {
     cmd->add_option("--log-level", log_level, kLogLevels)->check(log_level_word());
   }
 
@@ -503,6 +509,7 @@ int main(int argc, char** argv) {
     info.timeout = protocol::Milliseconds{timeout_ms};
     return daemon::run_info(info, stdout, stderr);
   }
+  if (*adapters_cmd) return daemon::run_adapters(adapters_opts, stdout, stderr);
   if (*helper_cmd) {
     helper_opts.timeout = protocol::Milliseconds{helper_timeout_ms};
     return daemon::run_helper(helper_opts, stdout, stderr);

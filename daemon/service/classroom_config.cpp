@@ -10,11 +10,14 @@
 #include <cmath>
 #include <fstream>
 #include <optional>
+#include <map>
 #include <set>
+#include <variant>
 #include <sstream>
 
 #include "protocol/brick_spec.hpp"
 #include "protocol/helper_client.hpp"
+#include "protocol/rfcomm_link.hpp"
 #include "sim/link_latency.hpp"
 
 namespace nxtloop::daemon {
@@ -151,6 +154,7 @@ Result<ClassroomConfig, std::string> parse_classroom_config(const std::string& t
     c.fail(*robots, "robots are [[robot]] tables");
   }
   std::set<std::string> names;
+  std::map<std::string, std::vector<std::string>> robots_on_adapter;
   if (list != nullptr) {
     std::optional<Result<std::vector<std::uint8_t>, std::string>> helper_file;  // read at the first robot that may use it
     for (const auto& node : *list) {
@@ -161,7 +165,7 @@ Result<ClassroomConfig, std::string> parse_classroom_config(const std::string& t
       c.only(t,
              {"name", "brick", "experiment", "target_deg", "waypoints", "rate_hz", "law", "gains",
               "L", "heading_source", "tolerance_m", "kp", "v_max_m_s", "mode", "helper_watchdog_ms", "emu_latency",
-              "emu_heading_deg", "seed", "emu_drop_after_telegrams", "emu_fault_gap_s", "controller", "pid"},
+              "emu_heading_deg", "seed", "emu_drop_after_telegrams", "emu_fault_gap_s", "controller", "pid", "adapter"},
              "[[robot]]");
       c.string(t, "name", r.name);
       if (!c.failed() && r.name.empty()) c.fail(t, "a robot needs a name");
@@ -173,7 +177,44 @@ Result<ClassroomConfig, std::string> parse_classroom_config(const std::string& t
       if (!c.failed() && !names.insert(r.name).second) c.fail(*t.get("name"), fmt::format("duplicate robot name '{}'", r.name));
       c.string(t, "brick", r.brick);
       if (!c.failed()) {
-        if (auto spec = protocol::parse_brick_spec(r.brick); !spec) c.fail(t.get("brick") ? *t.get("brick") : t, spec.error());
+        const toml::node& where = t.get("brick") ? *t.get("brick") : t;
+        auto spec = protocol::parse_brick_spec(r.brick);
+        if (!spec) c.fail(where, spec.error());
+        // The local Bluetooth adapter: `adapter = "hci1"`, or in the brick's spec.
+        std::string adapter;
+        c.string(t, "adapter", adapter);
+        auto* bt = spec ? std::get_if<protocol::BluetoothSpec>(&*spec) : nullptr;
+        if (!c.failed() && !adapter.empty()) {
+          if (bt == nullptr) {
+            c.fail(*t.get("adapter"), "adapter goes with a Bluetooth brick (brick = \"bt:ADDRESS\")");
+          } else if (!protocol::valid_bt_adapter(adapter)) {
+            c.fail(*t.get("adapter"), "an adapter is hciN or its address, e.g. adapter = \"hci1\"");
+          } else {
+            auto with = protocol::parse_brick_spec("bt:" + adapter + "/" + bt->address);
+            const auto& named = std::get<protocol::BluetoothSpec>(*with).adapter;
+            if (!bt->adapter.empty() && bt->adapter != named) {
+              c.fail(*t.get("adapter"), fmt::format("adapter \"{}\" and the brick's \"{}\" differ", adapter, bt->adapter));
+            } else {
+              bt->adapter = named;
+              r.brick = protocol::to_string(*spec);
+            }
+          }
+        }
+        // One adapter holds 7 connections at most (a piconet). The default adapter (no name)
+        // counts as hci0, the one BlueZ picks on most machines.
+        if (!c.failed() && bt != nullptr) {
+          const std::string key = bt->adapter.empty() ? "hci0" : bt->adapter;
+          auto& on = robots_on_adapter[key];
+          on.push_back(r.name);
+          if (static_cast<int>(on.size()) > protocol::kMaxConnectionsPerAdapter) {
+            c.fail(t.get("adapter") ? *t.get("adapter") : where,
+                   fmt::format("robot '{}' would be Bluetooth robot number {} on adapter {}{}: one adapter holds at most {} "
+                               "connections (a piconet); give it another (adapter = \"hci1\", or brick = "
+                               "\"bt:hci1/{}\")",
+                               r.name, on.size(), key, bt->adapter.empty() ? " (the default)" : "",
+                               protocol::kMaxConnectionsPerAdapter, bt->address));
+          }
+        }
       }
       std::string experiment = "idle";
       c.string(t, "experiment", experiment);

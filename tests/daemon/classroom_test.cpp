@@ -182,6 +182,40 @@ TEST(ClassroomConfig, TheControllerKeys) {
             0u);
 }
 
+// Bluetooth robots by adapter: at most 7 on one (a piconet), the default counted as hci0.
+std::string bt_robots(int n, const std::string& adapter_line, int first = 0) {
+  std::string s;
+  for (int i = first; i < first + n; ++i) {
+    s += fmt::format("[[robot]]\nname = \"b{}\"\nbrick = \"bt:00:16:53:00:00:{:02X}\"\n{}", i, i, adapter_line);
+  }
+  return s;
+}
+
+TEST(ClassroomConfig, AtMostSevenBluetoothRobotsAnAdapter) {
+  EXPECT_EQ(parse_error(bt_robots(7, "")), "");
+  EXPECT_EQ(parse_error(bt_robots(7, "") + bt_robots(7, "adapter = \"hci1\"\n", 7)), "");
+  // The 8th on the default adapter: its brick line (robot 8 starts at line 22).
+  EXPECT_EQ(parse_error(bt_robots(8, "")),
+            "class.toml:24: robot 'b7' would be Bluetooth robot number 8 on adapter hci0 (the default): one adapter "
+            "holds at most 7 connections (a piconet); give it another (adapter = \"hci1\", or brick = "
+            "\"bt:hci1/00:16:53:00:00:07\")");
+  // hci0 named and the default are one adapter; bt:hci1/... and adapter = "hci1" are one too.
+  EXPECT_NE(parse_error(bt_robots(4, "") + bt_robots(4, "adapter = \"hci0\"\n", 4)), "");
+  std::string mixed = bt_robots(4, "adapter = \"HCI1\"\n");
+  for (int i = 4; i < 8; ++i) mixed += fmt::format("[[robot]]\nname = \"b{}\"\nbrick = \"bt:hci1/00:16:53:00:00:{:02X}\"\n", i, i);
+  EXPECT_NE(parse_error(mixed).find("number 8 on adapter hci1"), std::string::npos) << parse_error(mixed);
+  // Wrong uses of the key.
+  EXPECT_EQ(parse_error("[[robot]]\nname = \"a\"\nadapter = \"hci1\"\n"),
+            "class.toml:3: adapter goes with a Bluetooth brick (brick = \"bt:ADDRESS\")");
+  EXPECT_EQ(parse_error("[[robot]]\nname = \"a\"\nbrick = \"bt:00:16:53:00:00:01\"\nadapter = \"wlan0\"\n"),
+            "class.toml:4: an adapter is hciN or its address, e.g. adapter = \"hci1\"");
+  EXPECT_EQ(parse_error("[[robot]]\nname = \"a\"\nbrick = \"bt:hci2/00:16:53:00:00:01\"\nadapter = \"hci1\"\n"),
+            "class.toml:4: adapter \"hci1\" and the brick's \"hci2\" differ");
+  auto cfg = parse_classroom_config("[[robot]]\nname = \"a\"\nbrick = \"bt:00:16:53:00:00:01\"\nadapter = \"hci3\"\n", "c.toml");
+  ASSERT_TRUE(cfg.ok()) << cfg.error();
+  EXPECT_EQ(cfg->robots[0].brick, "bt:hci3/00:16:53:00:00:01");
+}
+
 TEST(ClassroomApi, TheControllerIsShownAndSetWithTheSameChecks) {
   Classroom c;
   auto r2 = c.get("/api/robots/r2");

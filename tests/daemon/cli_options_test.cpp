@@ -166,7 +166,7 @@ TEST(NxtloopOptions, BadOptionsOfEveryOtherSubcommandExitTwoWithOneLine) {
       NXTLOOP_BIN, "nxtloop",
       {
           {"", "subcommand"},
-          {"dance", "expected a subcommand, info, fuzzy, surface, export, run, compare or helper, not 'dance'"},
+          {"dance", "expected a subcommand, info, fuzzy, surface, export, run, compare, adapters or helper, not 'dance'"},
           {"--log-level loud info", "--log-level"},
           {"info --timeout 0", "--timeout"},
           {"info --timeout nan", "--timeout"},
