@@ -23,6 +23,7 @@ add_library(nxtloop_daemon STATIC
   service/classroom_robot.cpp
   service/http_api.cpp
   service/http_server.cpp
+  service/robot_commands.cpp
 )
 target_compile_definitions(nxtloop_daemon PRIVATE
   NXTLOOP_SOURCE_SCRIPTS="${PROJECT_SOURCE_DIR}/scripts"

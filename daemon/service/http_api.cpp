@@ -3,6 +3,7 @@
 
 #include "daemon/cli/fuzzy_commands.hpp"
 #include "daemon/service/http_server.hpp"
+#include "daemon/service/robot_commands.hpp"
 
 #include <fmt/format.h>
 #include <httplib.h>
@@ -114,18 +115,6 @@ void error(httplib::Response& res, int status, const std::string& message) {
 
 void ok(httplib::Response& res, const json& body = {{"ok", true}}) {
   res.set_content(body.dump() + "\n", "application/json");
-}
-
-// A finite number at key, or an error message. JSON has no NaN or infinity, but a number
-// too large for a double ("1e309") parses to infinity: refused here.
-std::optional<std::string> finite(const json& body, const char* key, double& out, double lo,
-                                  double hi) {
-  if (!body.contains(key)) return fmt::format("missing \"{}\"", key);
-  const auto& v = body[key];
-  if (!v.is_number()) return fmt::format("\"{}\" must be a number", key);
-  out = v.get<double>();
-  if (!std::isfinite(out) || out < lo || out > hi) return fmt::format("\"{}\" must be in [{}, {}]", key, lo, hi);
-  return std::nullopt;
 }
 
 // The request body as a JSON object, or nullopt with the 400 answered.
@@ -319,101 +308,22 @@ HttpApi::HttpApi(const ServerSettings& settings, std::vector<std::unique_ptr<Cla
     res.set_header("Cache-Control", "no-cache");
     res.set_content(bytes.str(), "image/png");
   });
-  s.Post(R"(/api/robots/([^/]+)/(start|stop))", [this](const httplib::Request& req, httplib::Response& res) {
-    auto* r = robot_or_404(req, res);
-    if (!r) return;
-    if (req.matches[2] == "start") {
-      r->start();
-      return ok(res);
-    }
-    // Answered when the run has ended and the brick has confirmed the motors stopped (or
-    // after a second: a robot that does not answer is in "state" and "last_error").
-    const auto stopped = r->stop_and_wait(std::chrono::seconds{1});
-    ok(res, {{"ok", true}, {"state", to_string(stopped.state)}, {"motors_stopped", stopped.motors_stopped}});
-  });
-  s.Post(R"(/api/robots/([^/]+)/setpoint)", [this](const httplib::Request& req, httplib::Response& res) {
-    auto* r = robot_or_404(req, res);
-    if (!r) return;
-    const auto parsed = object_body(req, res);
-    if (!parsed) return;
-    const json& body = *parsed;
-    if (body.contains("target_deg") == body.contains("waypoints")) {
-      return error(res, 400, "give either \"target_deg\" or \"waypoints\"");
-    }
-    if (body.contains("target_deg")) {
-      double t = 0;
-      if (auto why = finite(body, "target_deg", t, 0, 360)) return error(res, 400, *why);
-      r->set_target(t);
-      return ok(res);
-    }
-    const auto& w = body["waypoints"];
-    if (!w.is_array() || w.empty() || w.size() > 100) return error(res, 400, "\"waypoints\" is [[x, y], ...], 1 to 100 of them");
-    std::vector<Eigen::Vector2d> points;
-    for (const auto& p : w) {
-      if (!p.is_array() || p.size() != 2 || !p[0].is_number() || !p[1].is_number()) {
-        return error(res, 400, "a waypoint is [x, y] in metres");
-      }
-      const double x = p[0].get<double>(), y = p[1].get<double>();
-      if (!std::isfinite(x) || !std::isfinite(y) || std::abs(x) > 100 || std::abs(y) > 100) {
-        return error(res, 400, "waypoints are within 100 m");
-      }
-      points.emplace_back(x, y);
-    }
-    r->set_waypoints(std::move(points));
-    ok(res);
-  });
-  s.Post(R"(/api/robots/([^/]+)/gains)", [this](const httplib::Request& req, httplib::Response& res) {
-    auto* r = robot_or_404(req, res);
-    if (!r) return;
-    const auto parsed = object_body(req, res);
-    if (!parsed) return;
-    const json& body = *parsed;
-    double ge = 0, gr = 0, gu = 0;
-    for (auto [key, out] : {std::pair{"ge", &ge}, std::pair{"gr", &gr}, std::pair{"gu", &gu}}) {
-      if (auto why = finite(body, key, *out, -1e6, 1e6)) return error(res, 400, *why);
-    }
-    r->set_gains(ge, gr, gu);
-    ok(res);
-  });
-  // {"kind": "fuzzy-pd"} | {"kind": "pid", "pid": [KP, KI, KD]} | {"kind": "fll" or "fis",
-  // "name": "mine.fll", "text": "..."}: the same checks as --controller, the same one-line
-  // errors (400); the service reads no file for it.
-  s.Post(R"(/api/robots/([^/]+)/controller)", [this](const httplib::Request& req, httplib::Response& res) {
-    auto* r = robot_or_404(req, res);
-    if (!r) return;
-    const auto parsed = object_body(req, res);
-    if (!parsed) return;
-    const json& body = *parsed;
-    const auto kind = body.value("kind", std::string{});
-    Result<ControllerChoice, std::string> choice = std::string{};
-    if (kind == "fuzzy-pd") {
-      choice = choose_controller("fuzzy-pd");
-    } else if (kind == "pid") {
-      std::string gains;
-      if (body.contains("pid")) {
-        const auto& g = body["pid"];
-        if (!g.is_array() || g.size() != 3 || !g[0].is_number() || !g[1].is_number() || !g[2].is_number()) {
-          return error(res, 400, "\"pid\" is [KP, KI, KD], three numbers");
-        }
-        gains = fmt::format("{:.17g},{:.17g},{:.17g}", g[0].get<double>(), g[1].get<double>(), g[2].get<double>());
-      }
-      choice = choose_controller("pid", gains);
-    } else if (kind == "fll" || kind == "fis") {
-      if (!body.contains("text") || !body["text"].is_string()) return error(res, 400, "\"text\" is the file's text");
-      const auto name = body.value("name", "controller." + kind);
-      std::string tail = name.size() >= 4 ? name.substr(name.size() - 4) : std::string{};
-      for (auto& ch : tail) ch = static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
-      if (tail != "." + kind) {
-        return error(res, 400, fmt::format("\"name\" ends .{} (kind {})", kind, kind));
-      }
-      choice = controller_from_text(name, body["text"].get<std::string>());
-    } else {
-      return error(res, 400, "\"kind\" is fuzzy-pd, pid, fll or fis");
-    }
-    if (!choice) return error(res, 400, choice.error());
-    r->set_controller(std::move(*choice));
-    ok(res);
-  });
+  // The commands: the same code (robot_commands.hpp) answers them through MQTT.
+  s.Post(R"(/api/robots/([^/]+)/(start|stop|setpoint|gains|controller))",
+         [this](const httplib::Request& req, httplib::Response& res) {
+           auto* r = robot_or_404(req, res);
+           if (!r) return;
+           const std::string verb = req.matches[2];
+           json body = json::object();
+           if (verb != "start" && verb != "stop") {
+             const auto parsed = object_body(req, res);
+             if (!parsed) return;
+             body = *parsed;
+           }
+           const auto answer = run_robot_command(*r, verb, body);
+           if (answer.status != 200) return error(res, answer.status, answer.error);
+           ok(res, answer.body);
+         });
   s.Get("/metrics", [this](const httplib::Request&, httplib::Response& res) {
     std::string out;
     auto family = [&](const char* name, const char* type, const char* help) {
