@@ -23,7 +23,9 @@ add_library(nxtloop_daemon STATIC
   service/classroom_robot.cpp
   service/http_api.cpp
   service/http_server.cpp
+  service/mqtt_bridge.cpp
   service/robot_commands.cpp
+  service/robot_json.cpp
 )
 target_compile_definitions(nxtloop_daemon PRIVATE
   NXTLOOP_SOURCE_SCRIPTS="${PROJECT_SOURCE_DIR}/scripts"
@@ -31,10 +33,11 @@ target_compile_definitions(nxtloop_daemon PRIVATE
 find_package(nlohmann_json REQUIRED)
 find_package(tomlplusplus REQUIRED)
 pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
+pkg_check_modules(MOSQUITTO REQUIRED IMPORTED_TARGET libmosquitto)
 find_package(OpenSSL REQUIRED)
 target_link_libraries(nxtloop_daemon PUBLIC nxtloop_protocol nxtloop_control nxtloop_fuzzylite nxtloop_sim
   PRIVATE nxtloop_warnings tomlplusplus::tomlplusplus nlohmann_json::nlohmann_json PkgConfig::HTTPLIB
-  OpenSSL::SSL)
+  OpenSSL::SSL PkgConfig::MOSQUITTO)
 
 add_executable(nxtloop cli/nxtloop_main.cpp)
 target_link_libraries(nxtloop PRIVATE nxtloop_daemon CLI11::CLI11 nxtloop_warnings)

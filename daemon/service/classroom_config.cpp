@@ -119,7 +119,46 @@ Result<ClassroomConfig, std::string> parse_classroom_config(const std::string& t
   }
   Checker c{path};
   ClassroomConfig cfg;
-  c.only(root, {"server", "robot"}, "the file");
+  c.only(root, {"server", "robot", "mqtt"}, "the file");
+  if (const auto* m = root["mqtt"].as_table()) {
+    c.only(*m, {"url", "site", "client_id", "username", "password", "ca_file", "cert_file", "key_file", "websocket_url"},
+           "[mqtt]");
+    auto& q = cfg.mqtt;
+    c.string(*m, "url", q.url);
+    c.string(*m, "site", q.site);
+    c.string(*m, "client_id", q.client_id);
+    c.string(*m, "username", q.username);
+    c.string(*m, "password", q.password);
+    c.string(*m, "ca_file", q.ca_file);
+    c.string(*m, "cert_file", q.cert_file);
+    c.string(*m, "key_file", q.key_file);
+    c.string(*m, "websocket_url", q.websocket_url);
+    if (!c.failed()) {
+      const toml::node& where = m->get("url") ? *m->get("url") : *m;
+      const bool tls = q.url.rfind("mqtts://", 0) == 0;
+      const std::string rest = q.url.substr(q.url.find("://") == std::string::npos ? 0 : q.url.find("://") + 3);
+      if (q.url.empty()) {
+        c.fail(where, "[mqtt] needs url = \"mqtt://HOST:PORT\"");
+      } else if (!tls && q.url.rfind("mqtt://", 0) != 0) {
+        c.fail(where, fmt::format("url is mqtt://HOST:PORT or mqtts://HOST:PORT, not '{}'", q.url));
+      } else if (!split_listen(rest, q.host, q.port)) {
+        c.fail(where, fmt::format("url is mqtt://HOST:PORT or mqtts://HOST:PORT, not '{}'", q.url));
+      }
+      q.tls = tls || !q.ca_file.empty();
+    }
+    auto topic_word = [](const std::string& w) {
+      return !w.empty() && w.find_first_of("/+#") == std::string::npos && w.size() <= 64;
+    };
+    if (!c.failed() && !topic_word(q.site)) c.fail(*m->get("site"), "site is 1 to 64 characters, without '/', '+' or '#'");
+    if (!c.failed() && !q.client_id.empty() && !topic_word(q.client_id)) {
+      c.fail(*m->get("client_id"), "client_id is 1 to 64 characters, without '/', '+' or '#'");
+    }
+    if (!c.failed() && q.cert_file.empty() != q.key_file.empty()) {
+      c.fail(*m->get(q.cert_file.empty() ? "key_file" : "cert_file"), "a client certificate needs cert_file and key_file");
+    }
+  } else if (root.contains("mqtt")) {
+    c.fail(*root.get("mqtt"), "mqtt must be a table: [mqtt]");
+  }
   if (const auto* s = root["server"].as_table()) {
     c.only(*s, {"listen", "token", "log_dir", "helper_file", "max_streams", "tls_cert_file", "tls_key_file"},
            "[server]");

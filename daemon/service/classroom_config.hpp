@@ -43,8 +43,23 @@ struct RobotSettings {
   int line = 0;  // where the [[robot]] table starts, for messages
 };
 
+// [mqtt]: the daemon joins a broker (daemon/service/mqtt_bridge.hpp); no url, no broker.
+struct MqttSettings {
+  std::string url;  // mqtt://HOST:PORT or mqtts://HOST:PORT (TLS)
+  std::string host;
+  int port = 1883;
+  bool tls = false;
+  std::string site = "classroom";  // the topic tree's second level: nxtloop/<site>/...
+  std::string client_id;           // default nxtloopd-<host name>
+  std::string username, password;
+  std::string ca_file, cert_file, key_file;  // TLS: the broker's CA; a client certificate
+  std::string websocket_url;                 // for the dashboard: ws://HOST:PORT of the broker
+  bool enabled() const { return !url.empty(); }
+};
+
 struct ClassroomConfig {
   ServerSettings server;
+  MqttSettings mqtt;
   std::vector<RobotSettings> robots;
 };
 

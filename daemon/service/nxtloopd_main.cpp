@@ -10,6 +10,7 @@
 #include "daemon/service/classroom_config.hpp"
 #include "daemon/service/classroom_robot.hpp"
 #include "daemon/service/http_api.hpp"
+#include "daemon/service/mqtt_bridge.hpp"
 #include "daemon/loop/telemetry.hpp"
 #include "protocol/logging.hpp"
 
@@ -76,6 +77,16 @@ int main(int argc, char** argv) {
     fmt::print(stderr, "nxtloopd: warning: {}\n", warning);
   }
   for (auto& r : robots) r->start_thread();
+  // The broker, if any: joined in the background (control never waits on it).
+  std::unique_ptr<daemon::MqttBridge> bridge;
+  if (config->mqtt.enabled()) {
+    bridge = std::make_unique<daemon::MqttBridge>(config->mqtt, robots);
+    if (auto started = bridge->start(); !started) {
+      fmt::print(stderr, "nxtloopd: {}\n", started.error());
+      for (auto& r : robots) r->shut_down();
+      return 2;
+    }
+  }
   std::thread waiter{[&] {
     int sig = 0;
     sigwait(&signals, &sig);
@@ -88,6 +99,10 @@ int main(int argc, char** argv) {
   std::fflush(stdout);
   api.serve();
   for (auto& r : robots) r->shut_down();  // motors stopped, CSVs flushed
+  if (bridge) {
+    std::this_thread::sleep_for(std::chrono::milliseconds{150});  // the robots' last states published
+    bridge->stop();                                                // then "offline"
+  }
   if (waiter.joinable()) {
     pthread_kill(waiter.native_handle(), SIGTERM);  // if the server stopped for another reason
     waiter.join();
