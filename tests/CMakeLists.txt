@@ -144,3 +144,10 @@ target_link_libraries(dashboard_tests PRIVATE PkgConfig::HTTPLIB nlohmann_json::
 target_compile_definitions(dashboard_tests PRIVATE NXTLOOPD_BIN="$<TARGET_FILE:nxtloopd>"
   NXTLOOP_EXAMPLES_DIR="${PROJECT_SOURCE_DIR}/daemon/examples")
 add_dependencies(dashboard_tests nxtloopd)
+
+# Daemons joined through a real mosquitto broker on loopback.
+pkg_check_modules(MOSQUITTO_CLIENT REQUIRED IMPORTED_TARGET libmosquitto)
+nxtloop_test(mqtt_tests daemon/mqtt_test.cpp)
+target_link_libraries(mqtt_tests PRIVATE PkgConfig::HTTPLIB nlohmann_json::nlohmann_json PkgConfig::MOSQUITTO_CLIENT)
+target_compile_definitions(mqtt_tests PRIVATE NXTLOOPD_BIN="$<TARGET_FILE:nxtloopd>")
+add_dependencies(mqtt_tests nxtloopd)

@@ -1,0 +1,223 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+// Daemons joined through a real broker (Debian's mosquitto, started here on loopback): two
+// nxtloopd with two emulated robots each; a command through the broker reaches its robot and
+// only it, a bad one gets its error on the reply topic; a broker restart changes nothing for
+// the robots and their states come back; a killed daemon's last will says offline.
+#include <gtest/gtest.h>
+#include <httplib.h>
+#include <mosquitto.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <mutex>
+#include <nlohmann/json.hpp>
+#include <thread>
+#include <vector>
+
+#include "tests/support/child_process.hpp"
+
+namespace nxtloop::daemon {
+namespace {
+
+using namespace std::chrono_literals;
+using nlohmann::json;
+using testing::ChildProcess;
+
+constexpr const char* kBroker = "/usr/sbin/mosquitto";
+
+int free_port() {
+  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  ::bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a);
+  socklen_t n = sizeof a;
+  ::getsockname(fd, reinterpret_cast<sockaddr*>(&a), &n);
+  ::close(fd);
+  return ntohs(a.sin_port);
+}
+
+template <class Pred>
+bool eventually(Pred p, std::chrono::milliseconds limit) {
+  const auto end = std::chrono::steady_clock::now() + limit;
+  while (std::chrono::steady_clock::now() < end) {
+    if (p()) return true;
+    std::this_thread::sleep_for(50ms);
+  }
+  return false;
+}
+
+// A subscriber to nxtloop/<site>/#, keeping every topic's last message and every reply.
+class Listener {
+ public:
+  Listener(int port, const std::string& site) : site_(site) {
+    mosquitto_lib_init();
+    m_ = mosquitto_new(nullptr, true, this);
+    mosquitto_message_callback_set(m_, [](mosquitto*, void* self, const mosquitto_message* msg) {
+      auto* l = static_cast<Listener*>(self);
+      std::lock_guard lock{l->mutex_};
+      const std::string payload{static_cast<const char*>(msg->payload), static_cast<std::size_t>(msg->payloadlen)};
+      l->last_[msg->topic] = payload;
+      if (std::string{msg->topic}.ends_with("/reply")) l->replies_.push_back({msg->topic, payload});
+    });
+    mosquitto_connect_callback_set(m_, [](mosquitto* m, void* self, int) {
+      auto* l = static_cast<Listener*>(self);
+      mosquitto_subscribe(m, nullptr, ("nxtloop/" + l->site_ + "/#").c_str(), 1);
+    });
+    connected_ = mosquitto_connect(m_, "127.0.0.1", port, 10) == MOSQ_ERR_SUCCESS;
+    mosquitto_loop_start(m_);
+  }
+  ~Listener() {
+    mosquitto_disconnect(m_);
+    mosquitto_loop_stop(m_, true);
+    mosquitto_destroy(m_);
+  }
+  bool connected() const { return connected_; }
+  std::optional<std::string> last(const std::string& leaf) {
+    std::lock_guard lock{mutex_};
+    const auto it = last_.find("nxtloop/" + site_ + "/" + leaf);
+    return it == last_.end() ? std::nullopt : std::optional{it->second};
+  }
+  std::optional<json> state(const std::string& robot) {
+    auto s = last(robot + "/state");
+    return s ? std::optional{json::parse(*s)} : std::nullopt;
+  }
+  std::vector<std::pair<std::string, std::string>> replies() {
+    std::lock_guard lock{mutex_};
+    return replies_;
+  }
+  void command(const std::string& robot, const std::string& verb, const std::string& body) {
+    const auto t = "nxtloop/" + site_ + "/" + robot + "/cmd/" + verb;
+    mosquitto_publish(m_, nullptr, t.c_str(), static_cast<int>(body.size()), body.data(), 1, false);
+  }
+
+ private:
+  std::string site_;
+  mosquitto* m_ = nullptr;
+  bool connected_ = false;
+  std::mutex mutex_;
+  std::map<std::string, std::string> last_;
+  std::vector<std::pair<std::string, std::string>> replies_;
+};
+
+struct Broker {
+  Broker(const std::filesystem::path& dir, int port) : dir_(dir), port_(port) { start(); }
+  void start() {
+    std::ofstream{dir_ / "mosquitto.conf"} << "listener " << port_ << " 127.0.0.1\nallow_anonymous true\n";
+    process = std::make_unique<ChildProcess>(std::vector<std::string>{kBroker, "-c", (dir_ / "mosquitto.conf").string()});
+    // Ready when a client connects.
+    eventually([&] { return Listener{port_, "probe"}.connected(); }, 10s);
+  }
+  void stop() { process.reset(); }
+  std::filesystem::path dir_;
+  int port_;
+  std::unique_ptr<ChildProcess> process;
+};
+
+struct Daemon {
+  Daemon(const std::filesystem::path& dir, const std::string& name, int broker_port, const std::string& site,
+         const std::string& robots) {
+    const auto config = dir / (name + ".toml");
+    std::ofstream{config} << "[server]\nlisten = \"127.0.0.1:0\"\nlog_dir = \"" << (dir / name).string() << "\"\n"
+                          << "[mqtt]\nurl = \"mqtt://127.0.0.1:" << broker_port << "\"\nsite = \"" << site
+                          << "\"\nclient_id = \"" << name << "\"\n"
+                          << robots;
+    process = std::make_unique<ChildProcess>(
+        std::vector<std::string>{NXTLOOPD_BIN, "--config", config.string(), "--log-level", "error"});
+    auto ready = process->read_line(20s);
+    if (ready && ready->rfind("ready http://127.0.0.1:", 0) == 0) {
+      const auto url = ready->substr(6, ready->find(' ', 6) - 6);
+      port = std::stoi(url.substr(url.rfind(':') + 1));
+    }
+  }
+  json get(const std::string& path) {
+    httplib::Client c{"127.0.0.1", port};
+    auto res = c.Get(path);
+    return res && res->status == 200 ? json::parse(res->body) : json{};
+  }
+  std::unique_ptr<ChildProcess> process;
+  int port = -1;
+};
+
+std::string robots(const std::string& p) {
+  return "[[robot]]\nname = \"" + p + "1\"\nexperiment = \"orientation\"\ntarget_deg = 90\nrate_hz = 20\n" +
+         "[[robot]]\nname = \"" + p + "2\"\nexperiment = \"idle\"\n";
+}
+
+TEST(Mqtt, TwoDaemonsOneBrokerCommandsRestartsAndTheLastWill) {
+  if (::access(kBroker, X_OK) != 0) GTEST_SKIP() << "mosquitto is not installed (scripts/setup installs it)";
+  const auto dir = std::filesystem::temp_directory_path() / ("nxtloop-mqtt-" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  const int port = free_port();
+  const std::string site = "t" + std::to_string(::getpid());
+  Broker broker{dir, port};
+  Daemon d1{dir, "d1", port, site, robots("a")};
+  Daemon d2{dir, "d2", port, site, robots("b")};
+  ASSERT_GT(d1.port, 0);
+  ASSERT_GT(d2.port, 0);
+  Listener bus{port, site};
+  ASSERT_TRUE(bus.connected());
+  // Every robot's state (the API's object, retained), both daemons online, telemetry flowing.
+  ASSERT_TRUE(eventually(
+      [&] {
+        return bus.state("a1") && bus.state("a2") && bus.state("b1") && bus.state("b2") &&
+               bus.last("daemon/d1") == "online" && bus.last("daemon/d2") == "online" && bus.last("a1/telemetry");
+      },
+      20s));
+  EXPECT_EQ((*bus.state("b1"))["name"], "b1");
+  EXPECT_EQ((*bus.state("a1"))["state"], "running");
+  const auto sample = json::parse(*bus.last("a1/telemetry"));
+  for (const char* key : {"cycle", "t_s", "heading_deg", "error_deg", "power_a", "power_b", "state"}) {
+    EXPECT_TRUE(sample.contains(key)) << key;
+  }
+
+  // A command through the broker reaches its robot, and only it.
+  bus.command("b2", "setpoint", R"({"target_deg": 45, "id": "x1"})");
+  ASSERT_TRUE(eventually([&] { return bus.replies().size() >= 1; }, 10s));
+  EXPECT_EQ(bus.replies()[0].first, "nxtloop/" + site + "/b2/reply");
+  EXPECT_EQ(json::parse(bus.replies()[0].second), json::parse(R"({"ok": true, "verb": "setpoint", "id": "x1"})"));
+  ASSERT_TRUE(eventually([&] { return (*bus.state("b2"))["target_deg"] == 45.0; }, 10s));
+  EXPECT_EQ(d2.get("/api/robots/b2")["target_deg"], 45.0);
+  EXPECT_EQ(d1.get("/api/robots/a2")["target_deg"], 90.0);
+  EXPECT_EQ(d2.get("/api/robots/b1")["target_deg"], 90.0);
+  // A bad one gets its error on the reply topic, and changes nothing.
+  bus.command("a2", "gains", R"({"ge": 1})");
+  ASSERT_TRUE(eventually([&] { return bus.replies().size() >= 2; }, 10s));
+  EXPECT_EQ(bus.replies()[1].first, "nxtloop/" + site + "/a2/reply");
+  EXPECT_EQ(json::parse(bus.replies()[1].second),
+            json::parse(R"({"ok": false, "verb": "gains", "error": "missing \"gr\""})"));
+
+  // The broker goes away: the robots run on; it comes back: the states come back.
+  const auto cycles_before = d1.get("/api/robots/a1")["counters"]["cycles"].get<std::uint64_t>();
+  broker.stop();
+  std::this_thread::sleep_for(1500ms);
+  const auto during = d1.get("/api/robots/a1");
+  EXPECT_GT(during["counters"]["cycles"].get<std::uint64_t>(), cycles_before + 10) << "the robot waited on the broker";
+  EXPECT_EQ(during["state"], "running");
+  broker.start();
+  Listener again{port, site};
+  ASSERT_TRUE(again.connected());
+  EXPECT_TRUE(eventually(
+      [&] {
+        return again.state("a1") && again.state("a2") && again.state("b1") && again.state("b2") &&
+               again.last("daemon/d1") == "online" && again.last("daemon/d2") == "online";
+      },
+      30s))
+      << "the daemons did not come back to the restarted broker";
+  EXPECT_EQ((*again.state("b2"))["target_deg"], 45.0);
+
+  // A daemon killed outright: its last will.
+  ::kill(d2.process->pid(), SIGKILL);
+  EXPECT_TRUE(eventually([&] { return again.last("daemon/d2") == "offline"; }, 10s));
+  EXPECT_EQ(again.last("daemon/d1"), "online");
+  d1.process->terminate();
+  std::filesystem::remove_all(dir);
+}
+
+}  // namespace
+}  // namespace nxtloop::daemon
