@@ -100,6 +100,9 @@ RunReport run_experiment(Experiment& experiment, Clock& clock, TelemetryWriter& 
         ++slot;
         if (cfg.record_lateness) report.lateness_ms.push_back(late_ms);
         if (is_late_cycle(late_ms, cfg.period_s())) ++report.late_cycles;
+        // The wall clock's time of the row (clock_gettime in the vDSO: no system call), for
+        // the delay to a dashboard on another machine; not in the CSV.
+        row.unix_s = std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
         telemetry.push(row);
         if (!r) {
           if (lost && ++consecutive_timeouts < cfg.max_consecutive_timeouts) {

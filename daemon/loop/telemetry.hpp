@@ -70,6 +70,9 @@ struct TelemetryRow {
   // before the law's limits (u is after them). control/controller.hpp.
   double error_in_deg = kNotMeasured;
   double u_ctl = kNotMeasured;
+  // Not in the CSV: the wall clock's time when the cycle handed the row over (seconds since
+  // 1970), which the service's telemetry carries so that a subscriber can time its delay.
+  double unix_s = 0;
   // Not in the CSV: the cycle's reply was lost or garbled (run_loop.hpp is_lost_reply).
   int lost_reply = 0;
 };

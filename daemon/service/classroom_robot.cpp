@@ -142,6 +142,18 @@ std::optional<TelemetryRow> ClassroomRobot::row_after(std::uint64_t after, std::
   return latest_;
 }
 
+std::uint64_t ClassroomRobot::rows_after(std::uint64_t after, std::uint64_t& sequence, RobotState& state,
+                                         std::vector<TelemetryRow>& out) const {
+  out.clear();
+  std::lock_guard lock{mutex_};
+  state = state_;
+  sequence = std::max(after, sequence_);
+  if (sequence_ <= after) return 0;
+  const std::uint64_t first = sequence_ - after > kRecentRows ? sequence_ - kRecentRows + 1 : after + 1;
+  for (std::uint64_t n = first; n <= sequence_; ++n) out.push_back(recent_[n % kRecentRows]);
+  return first - after - 1;
+}
+
 void ClassroomRobot::run() {
   auto log = logging::get("daemon.robot");
   protocol::SteadyClock clock;
@@ -221,6 +233,7 @@ void ClassroomRobot::run() {
         if (is_late_cycle(row.late_ms, settings_.config.period_s())) ++metrics_.late_cycles;
         latest_ = row;
         ++sequence_;
+        recent_[sequence_ % kRecentRows] = row;
         changed_.notify_all();
       }, /*keep_rows=*/false, [this] { return wake_interval_now(); }, [this](bool ok, const std::string& message) {
         // The CSV stopped (full disk, log_dir gone) or resumed: control goes on either way.

@@ -15,6 +15,7 @@
 // experiment. Every way out of running stops the motors (run_experiment's failsafe).
 #pragma once
 
+#include <array>
 #include <atomic>
 #include <condition_variable>
 #include <chrono>
@@ -125,6 +126,12 @@ class ClassroomRobot {
   // The newest row if it is newer than `after_sequence` (never waits); its sequence number
   // and the robot's state with it.
   std::optional<TelemetryRow> row_after(std::uint64_t after_sequence, std::uint64_t& sequence, RobotState& state) const;
+  // Every row newer than `after_sequence` still kept (the last kRecentRows), oldest first,
+  // into `out` (cleared); `sequence` the newest's number; the rows lost in between (more
+  // than kRecentRows since `after_sequence`) are returned as the count.
+  static constexpr std::size_t kRecentRows = 128;
+  std::uint64_t rows_after(std::uint64_t after_sequence, std::uint64_t& sequence, RobotState& state,
+                           std::vector<TelemetryRow>& out) const;
 
  private:
   void run();
@@ -138,6 +145,7 @@ class ClassroomRobot {
   RobotState state_ = RobotState::Connecting;
   std::optional<TelemetryRow> latest_;
   std::uint64_t sequence_ = 0;
+  std::array<TelemetryRow, kRecentRows> recent_{};  // row n at recent_[n % kRecentRows]
   std::string last_error_;
   std::string csv_;
   bool motors_stopped_ = false;

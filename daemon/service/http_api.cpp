@@ -105,12 +105,15 @@ class TelemetryStream final : public EventStream {
   bool poll(std::string& out) override {
     const auto now = std::chrono::steady_clock::now();
     RobotState state{};
-    if (auto row = robot_.row_after(seen_, seen_, state)) {
+    // Every sample since the last poll (a new stream starts with the robot's recent ones).
+    robot_.rows_after(seen_, seen_, state, rows_);
+    for (const auto& row : rows_) {
       out += "data: ";
-      out += telemetry_json(*row, state).dump();
+      out += telemetry_json(row, state).dump();
       out += "\n\n";
       last_ = now;
-    } else if (now - last_ >= std::chrono::seconds{1}) {
+    }
+    if (rows_.empty() && now - last_ >= std::chrono::seconds{1}) {
       out += ": waiting\n\n";
       last_ = now;
     }
@@ -120,6 +123,7 @@ class TelemetryStream final : public EventStream {
  private:
   ClassroomRobot& robot_;
   std::uint64_t seen_ = 0;
+  std::vector<TelemetryRow> rows_;
   std::chrono::steady_clock::time_point last_;
 };
 

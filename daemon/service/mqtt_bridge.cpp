@@ -217,6 +217,7 @@ void MqttBridge::publish_loop() {
   auto retry_at = next;
   auto retry_gap = std::chrono::milliseconds{1000};
   bool viewing = false;
+  std::vector<TelemetryRow> rows;
   while (!stopping_.load()) {
     next += kPublishEvery;
     std::this_thread::sleep_until(next);
@@ -237,9 +238,15 @@ void MqttBridge::publish_loop() {
     for (auto& r : robots_) {
       auto& s = seen[r->name()];
       RobotState state{};
-      if (auto row = r->row_after(s.sequence, s.sequence, state)) {
-        publish(topic(r->name(), "telemetry"), telemetry_json(*row, state).dump(), 0, false);
+      // Every sample since the last poll, one message each; the first poll after a
+      // connection starts from now (a broker keeps no history of telemetry).
+      if (s.sequence == 0 || all) {
+        std::uint64_t newest = 0;
+        r->row_after(0, newest, state);
+        s.sequence = std::max(s.sequence, newest);
       }
+      r->rows_after(s.sequence, s.sequence, state, rows);
+      for (const auto& row : rows) publish(topic(r->name(), "telemetry"), telemetry_json(row, state).dump(), 0, false);
       auto body = robot_json(r->snapshot(), r->metrics());
       auto key = body;
       key.erase("telemetry");

@@ -36,6 +36,7 @@ json telemetry_json(const TelemetryRow& r, RobotState state) {
           {"skipped", r.skipped},
           {"fresh", r.fresh < 0 ? json(nullptr) : json(r.fresh == 1)},
           {"replies", r.replies},
+          {"unix_s", r.unix_s},
           {"state", to_string(state)}};
 }
 

@@ -267,9 +267,10 @@ TEST(ClassroomApi, TheControllerIsShownAndSetWithTheSameChecks) {
   }));
 }
 
-TEST(ClassroomApi, TelemetryStreamsAsServerSentEvents) {
+TEST(ClassroomApi, TelemetryStreamsAsServerSentEventsEverySample) {
   Classroom c;
   int events = 0;
+  std::vector<std::uint64_t> cycles;
   std::string buffer;
   auto res = c.client->Get("/api/robots/r1/telemetry", [&](const char* data, std::size_t n) {
     buffer.append(data, n);
@@ -279,13 +280,16 @@ TEST(ClassroomApi, TelemetryStreamsAsServerSentEvents) {
       buffer.erase(0, at + 2);
       if (event.rfind("data: ", 0) == 0) {
         const auto j = json::parse(event.substr(6), nullptr, false);
-        EXPECT_TRUE(j.contains("error_deg") && j.contains("state"));
+        EXPECT_TRUE(j.contains("error_deg") && j.contains("state") && j.contains("unix_s"));
+        cycles.push_back(j.value("cycle", std::uint64_t{0}));
         ++events;
       }
     }
-    return events < 5;  // then hang up
+    return events < 40;  // then hang up
   });
-  EXPECT_EQ(events, 5);
+  EXPECT_GE(events, 40);
+  // Every sample, in order: each event the next cycle (one run: r1 is not restarted here).
+  for (std::size_t i = 1; i < cycles.size(); ++i) EXPECT_EQ(cycles[i], cycles[i - 1] + 1) << i;
 }
 
 TEST(ClassroomApi, MetricsInPrometheusText) {

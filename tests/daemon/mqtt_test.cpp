@@ -63,6 +63,9 @@ class Listener {
       std::lock_guard lock{l->mutex_};
       const std::string payload{static_cast<const char*>(msg->payload), static_cast<std::size_t>(msg->payloadlen)};
       l->last_[msg->topic] = payload;
+      if (std::string{msg->topic}.ends_with("/a1/telemetry")) {
+        l->a1_cycles_.push_back(json::parse(payload, nullptr, false).value("cycle", std::uint64_t{0}));
+      }
       if (std::string{msg->topic}.ends_with("/reply")) l->replies_.push_back({msg->topic, payload});
     });
     mosquitto_connect_callback_set(m_, [](mosquitto* m, void* self, int) {
@@ -87,6 +90,10 @@ class Listener {
     auto s = last(robot + "/state");
     return s ? std::optional{json::parse(*s)} : std::nullopt;
   }
+  std::vector<std::uint64_t> a1_cycles() {
+    std::lock_guard lock{mutex_};
+    return a1_cycles_;
+  }
   std::vector<std::pair<std::string, std::string>> replies() {
     std::lock_guard lock{mutex_};
     return replies_;
@@ -103,12 +110,13 @@ class Listener {
   std::mutex mutex_;
   std::map<std::string, std::string> last_;
   std::vector<std::pair<std::string, std::string>> replies_;
+  std::vector<std::uint64_t> a1_cycles_;
 };
 
 struct Broker {
   Broker(const std::filesystem::path& dir, int port) : dir_(dir), port_(port) { start(); }
   void start() {
-    std::ofstream{dir_ / "mosquitto.conf"} << "listener " << port_ << " 127.0.0.1\nallow_anonymous true\n";
+    std::ofstream{dir_ / "mosquitto.conf"} << "listener " << port_ << " 127.0.0.1\nallow_anonymous true\nlog_dest none\n";
     process = std::make_unique<ChildProcess>(std::vector<std::string>{kBroker, "-c", (dir_ / "mosquitto.conf").string()});
     // Ready when a client connects.
     eventually([&] { return Listener{port_, "probe"}.connected(); }, 10s);
@@ -175,6 +183,11 @@ TEST(Mqtt, TwoDaemonsOneBrokerCommandsRestartsAndTheLastWill) {
   for (const char* key : {"cycle", "t_s", "heading_deg", "error_deg", "power_a", "power_b", "state"}) {
     EXPECT_TRUE(sample.contains(key)) << key;
   }
+
+  // Every sample of a1 (20 Hz), in order.
+  ASSERT_TRUE(eventually([&] { return bus.a1_cycles().size() >= 30; }, 10s));
+  const auto cycles = bus.a1_cycles();
+  for (std::size_t i = 1; i < cycles.size(); ++i) EXPECT_EQ(cycles[i], cycles[i - 1] + 1) << i;
 
   // A command through the broker reaches its robot, and only it.
   bus.command("b2", "setpoint", R"({"target_deg": 45, "id": "x1"})");
