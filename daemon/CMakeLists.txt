@@ -73,6 +73,19 @@ add_custom_command(
   WORKING_DIRECTORY ${npm_dir}
   COMMENT "Fetching uPlot ${UPLOT_VERSION} from the npm registry"
   VERBATIM)
+# The MQTT client for the browser (MIT), the same way: the dashboard reads the broker over
+# its websockets listener when the daemon has [mqtt] websocket_url.
+set(MQTTJS_VERSION 5.17.0)
+add_custom_command(
+  OUTPUT ${dashboard_dir}/vendor/mqtt.min.js
+  COMMAND ${CMAKE_COMMAND} -E make_directory ${dashboard_dir}/vendor ${npm_dir}/mqtt
+  COMMAND ${NPM_EXECUTABLE} pack mqtt@${MQTTJS_VERSION} --silent --pack-destination ${npm_dir}/mqtt
+  COMMAND ${CMAKE_COMMAND} -E chdir ${npm_dir}/mqtt ${CMAKE_COMMAND} -E tar xzf mqtt-${MQTTJS_VERSION}.tgz
+  COMMAND ${CMAKE_COMMAND} -E copy ${npm_dir}/mqtt/package/dist/mqtt.min.js ${dashboard_dir}/vendor/mqtt.min.js
+  COMMAND ${CMAKE_COMMAND} -E copy ${npm_dir}/mqtt/package/LICENSE.md ${dashboard_dir}/vendor/mqtt.LICENSE.md
+  WORKING_DIRECTORY ${npm_dir}
+  COMMENT "Fetching mqtt.js ${MQTTJS_VERSION} from the npm registry"
+  VERBATIM)
 set(dashboard_sources index.html dashboard.js dashboard.css)
 set(dashboard_outputs)
 foreach(f IN LISTS dashboard_sources)
@@ -81,7 +94,8 @@ foreach(f IN LISTS dashboard_sources)
     DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/service/dashboard/${f} VERBATIM)
   list(APPEND dashboard_outputs ${dashboard_dir}/${f})
 endforeach()
-add_custom_target(dashboard ALL DEPENDS ${dashboard_outputs} ${dashboard_dir}/vendor/uPlot.iife.min.js)
+add_custom_target(dashboard ALL DEPENDS ${dashboard_outputs} ${dashboard_dir}/vendor/uPlot.iife.min.js
+  ${dashboard_dir}/vendor/mqtt.min.js)
 add_dependencies(nxtloopd dashboard)
 target_compile_definitions(nxtloop_daemon PRIVATE NXTLOOP_BUILD_DASHBOARD="${dashboard_dir}"
   NXTLOOP_INSTALLED_DASHBOARD="${CMAKE_INSTALL_FULL_DATADIR}/nxtloop/dashboard")

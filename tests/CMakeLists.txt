@@ -147,7 +147,7 @@ add_dependencies(dashboard_tests nxtloopd)
 
 # Daemons joined through a real mosquitto broker on loopback.
 pkg_check_modules(MOSQUITTO_CLIENT REQUIRED IMPORTED_TARGET libmosquitto)
-nxtloop_test(mqtt_tests daemon/mqtt_test.cpp)
+nxtloop_test(mqtt_tests daemon/mqtt_test.cpp support/headless_chromium.cpp)
 target_link_libraries(mqtt_tests PRIVATE PkgConfig::HTTPLIB nlohmann_json::nlohmann_json PkgConfig::MOSQUITTO_CLIENT)
 target_compile_definitions(mqtt_tests PRIVATE NXTLOOPD_BIN="$<TARGET_FILE:nxtloopd>")
 add_dependencies(mqtt_tests nxtloopd)

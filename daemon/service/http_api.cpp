@@ -60,7 +60,7 @@ std::optional<json> object_body(const httplib::Request& req, httplib::Response& 
 
 // The methods a path of the API takes, or nullptr for a path that is not the API's.
 const char* allowed_methods(const std::string& path) {
-  static const std::regex gets{R"(/api/robots(/[^/]+)?|/api/robots/[^/]+/surface\.png|/metrics|/)"};
+  static const std::regex gets{R"(/api/robots(/[^/]+)?|/api/robots/[^/]+/surface\.png|/api/config|/metrics|/)"};
   static const std::regex streams{R"(/api/robots/[^/]+/telemetry)"};
   static const std::regex posts{R"(/api/robots/[^/]+/(start|stop|setpoint|gains|controller))"};
   if (std::regex_match(path, gets)) return "GET, HEAD";
@@ -129,6 +129,12 @@ class TelemetryStream final : public EventStream {
 
 }  // namespace
 
+void HttpApi::set_broker(std::string site, std::string websocket_url, std::string daemon) {
+  broker_site_ = std::move(site);
+  broker_websocket_ = std::move(websocket_url);
+  broker_daemon_ = std::move(daemon);
+}
+
 bool HttpApi::authorised(const std::string& authorization) const {
   return settings_.token.empty() || constant_time_equal(authorization, "Bearer " + settings_.token);
 }
@@ -186,6 +192,12 @@ HttpApi::HttpApi(const ServerSettings& settings, std::vector<std::unique_ptr<Cla
     res.set_content(page.str(), "text/html; charset=utf-8");
   });
 
+  // What the dashboard reads first: whether to read the class from a broker.
+  s.Get("/api/config", [this](const httplib::Request&, httplib::Response& res) {
+    ok(res, {{"mqtt", broker_site_.empty() ? json(nullptr)
+                                           : json{{"site", broker_site_}, {"websocket_url", broker_websocket_},
+                                                  {"daemon", broker_daemon_}}}});
+  });
   s.Get("/api/robots", [this](const httplib::Request&, httplib::Response& res) {
     json all = json::array();
     for (auto& r : robots_) r->note_polled(), all.push_back(robot_json(r->snapshot(), r->metrics()));

@@ -46,6 +46,9 @@ class HttpApi {
   Result<int, std::string> bind(const std::string& host, int port);
   // Serves until stop(); call after bind.
   void serve();
+  // With a broker: what GET /api/config tells the dashboard (the site, the broker's
+  // websockets address, this daemon's client id). Call before serve.
+  void set_broker(std::string site, std::string websocket_url, std::string daemon);
   void stop();
   const HttpCounters& counters() const;
 
@@ -58,7 +61,8 @@ class HttpApi {
   std::vector<std::unique_ptr<ClassroomRobot>>& robots_;
   std::unique_ptr<HttpRouter> router_;
   std::unique_ptr<HttpServer> server_;
-  std::mutex surface_mutex_;  // one surface drawn at a time (a Python process)
+  std::mutex surface_mutex_;
+  std::string broker_site_, broker_websocket_, broker_daemon_;  // one surface drawn at a time (a Python process)
 };
 
 // Equal strings in a time that depends only on their lengths.

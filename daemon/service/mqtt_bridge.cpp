@@ -248,6 +248,7 @@ void MqttBridge::publish_loop() {
       r->rows_after(s.sequence, s.sequence, state, rows);
       for (const auto& row : rows) publish(topic(r->name(), "telemetry"), telemetry_json(row, state).dump(), 0, false);
       auto body = robot_json(r->snapshot(), r->metrics());
+      body["daemon"] = client_id_;  // which daemon owns it (and answers its commands)
       auto key = body;
       key.erase("telemetry");
       key.erase("counters");

@@ -81,6 +81,7 @@ int main(int argc, char** argv) {
   std::unique_ptr<daemon::MqttBridge> bridge;
   if (config->mqtt.enabled()) {
     bridge = std::make_unique<daemon::MqttBridge>(config->mqtt, robots);
+    api.set_broker(config->mqtt.site, config->mqtt.websocket_url, bridge->client_id());
     if (auto started = bridge->start(); !started) {
       fmt::print(stderr, "nxtloopd: {}\n", started.error());
       for (auto& r : robots) r->shut_down();

@@ -10,6 +10,8 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include <fmt/format.h>
+
 #include <chrono>
 #include <filesystem>
 #include <fstream>
@@ -20,6 +22,7 @@
 #include <vector>
 
 #include "tests/support/child_process.hpp"
+#include "tests/support/headless_chromium.hpp"
 
 namespace nxtloop::daemon {
 namespace {
@@ -114,9 +117,15 @@ class Listener {
 };
 
 struct Broker {
-  Broker(const std::filesystem::path& dir, int port) : dir_(dir), port_(port) { start(); }
+  // ws_port: a websockets listener too (for the dashboard), bound to the loopback interface.
+  Broker(const std::filesystem::path& dir, int port, int ws_port = 0) : dir_(dir), port_(port), ws_port_(ws_port) {
+    start();
+  }
   void start() {
-    std::ofstream{dir_ / "mosquitto.conf"} << "listener " << port_ << " 127.0.0.1\nallow_anonymous true\nlog_dest none\n";
+    std::ofstream conf{dir_ / "mosquitto.conf"};
+    conf << "listener " << port_ << " 127.0.0.1\nallow_anonymous true\nlog_dest none\n";
+    if (ws_port_ > 0) conf << "listener " << ws_port_ << "\nbind_interface lo\nsocket_domain ipv4\nprotocol websockets\n";
+    conf.close();
     process = std::make_unique<ChildProcess>(std::vector<std::string>{kBroker, "-c", (dir_ / "mosquitto.conf").string()});
     // Ready when a client connects.
     eventually([&] { return Listener{port_, "probe"}.connected(); }, 10s);
@@ -124,16 +133,18 @@ struct Broker {
   void stop() { process.reset(); }
   std::filesystem::path dir_;
   int port_;
+  int ws_port_;
   std::unique_ptr<ChildProcess> process;
 };
 
 struct Daemon {
   Daemon(const std::filesystem::path& dir, const std::string& name, int broker_port, const std::string& site,
-         const std::string& robots) {
+         const std::string& robots, int ws_port = 0) {
     const auto config = dir / (name + ".toml");
     std::ofstream{config} << "[server]\nlisten = \"127.0.0.1:0\"\nlog_dir = \"" << (dir / name).string() << "\"\n"
                           << "[mqtt]\nurl = \"mqtt://127.0.0.1:" << broker_port << "\"\nsite = \"" << site
                           << "\"\nclient_id = \"" << name << "\"\n"
+                          << (ws_port > 0 ? "websocket_url = \"ws://127.0.0.1:" + std::to_string(ws_port) + "\"\n" : "")
                           << robots;
     process = std::make_unique<ChildProcess>(
         std::vector<std::string>{NXTLOOPD_BIN, "--config", config.string(), "--log-level", "error"});
@@ -229,6 +240,67 @@ TEST(Mqtt, TwoDaemonsOneBrokerCommandsRestartsAndTheLastWill) {
   EXPECT_TRUE(eventually([&] { return again.last("daemon/d2") == "offline"; }, 10s));
   EXPECT_EQ(again.last("daemon/d1"), "online");
   d1.process->terminate();
+  std::filesystem::remove_all(dir);
+}
+
+// One page, served by one daemon, shows every robot of both through the broker's websockets:
+// every sample of the heading plot, a path robot's trajectory, the overview table; a command
+// to the other daemon's robot goes through the broker to it.
+TEST(Mqtt, OneDashboardShowsEveryRobotOfEveryDaemon) {
+  if (::access(kBroker, X_OK) != 0) GTEST_SKIP() << "mosquitto is not installed (scripts/setup installs it)";
+  if (!testing::HeadlessChromium::installed()) GTEST_SKIP() << "chromium is not installed (scripts/setup installs it)";
+  const auto dir = std::filesystem::temp_directory_path() / ("nxtloop-mqtt-page-" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  const int port = free_port(), ws = free_port();
+  const std::string site = "p" + std::to_string(::getpid());
+  Broker broker{dir, port, ws};
+  const std::string path_robot = "[[robot]]\nname = \"b2\"\nexperiment = \"path\"\nwaypoints = [[1, 1], [0, 2]]\n";
+  Daemon d1{dir, "d1", port, site, robots("a"), ws};
+  Daemon d2{dir, "d2", port, site,
+            "[[robot]]\nname = \"b1\"\nexperiment = \"orientation\"\ntarget_deg = 90\nrate_hz = 20\n" + path_robot, ws};
+  ASSERT_GT(d1.port, 0);
+  ASSERT_GT(d2.port, 0);
+  testing::HeadlessChromium browser{(dir / "profile").string()};
+  ASSERT_TRUE(browser.started()) << browser.error();
+  const auto tab = browser.open(fmt::format("http://127.0.0.1:{}/", d1.port), 30s);
+  ASSERT_TRUE(tab.has_value()) << browser.error();
+  const std::string panels =
+      "[...document.querySelectorAll('section.robot')].map(s => ({name: s.dataset.name, daemon: s.dataset.daemon,"
+      " points: Number(s.dataset.points || 0), gaps: Number(s.dataset.gaps || 0),"
+      " path: Number(s.dataset.pathPoints || 0)})).sort((a, b) => a.name < b.name ? -1 : 1)";
+  const auto shown = browser.wait_for(
+      *tab, panels,
+      [](const json& v) {
+        if (!v.is_array() || v.size() != 4) return false;
+        for (int i : {0, 2, 3}) {  // a2 is idle: no samples
+          if (v[i]["points"].get<int>() < 30) return false;
+        }
+        return v[3]["path"].get<int>() >= 30;  // b2, the path robot
+      },
+      60s);
+  ASSERT_TRUE(shown.is_array() && shown.size() == 4) << shown.dump() << " " << browser.error();
+  EXPECT_EQ(shown[0]["name"], "a1");
+  EXPECT_EQ(shown[0]["daemon"], "d1");
+  EXPECT_EQ(shown[2]["name"], "b1");
+  EXPECT_EQ(shown[2]["daemon"], "d2");
+  EXPECT_GE(shown[3]["path"].get<int>(), 30) << shown.dump();
+  for (int i : {0, 2, 3}) {
+    EXPECT_GE(shown[i]["points"].get<int>(), 30) << shown[i].dump();
+    EXPECT_EQ(shown[i]["gaps"], 0) << "a sample was not plotted: " << shown[i].dump();
+  }
+  EXPECT_EQ(shown[1]["points"], 0) << "a2 is idle";
+  const auto rows = browser.evaluate(*tab, "document.getElementById('overview').dataset.rows", 10s);
+  ASSERT_TRUE(rows.has_value());
+  EXPECT_EQ(*rows, "4");
+  // A command from d1's page to d2's robot, through the broker.
+  const auto sent = browser.evaluate(
+      *tab, "command('b1', 'setpoint', {target_deg: 30}).then(r => 'ok').catch(e => e.message)", 10s);
+  ASSERT_TRUE(sent.has_value()) << browser.error();
+  EXPECT_TRUE(eventually([&] { return d2.get("/api/robots/b1")["target_deg"] == 30.0; }, 10s))
+      << "the command did not reach b1's daemon";
+  EXPECT_EQ(browser.close(), 0);
+  d1.process->terminate();
+  d2.process->terminate();
   std::filesystem::remove_all(dir);
 }
 
