@@ -108,6 +108,13 @@ Result<void> Experiment::set_up() {
 
 Result<void> Experiment::try_set_up() {
   if (auto k = client_.keep_alive(); !k) return k.error();
+  // The battery, once a run, at set-up (one round trip, not on a cycle): GETBATTERYLEVEL,
+  // millivolts from the UI module's map (c_cmd.c:697-706, firmware-audit.md row 50).
+  if (auto b = client_.get_battery_level(); b) {
+    battery_mv_ = b->millivolts;
+  } else {
+    client_.drain(Milliseconds{100});  // a late reply must not answer the next request
+  }
   helper_active_ = false;
   if (config_.mode != LinkMode::Direct) {
     const bool stream = client_.link().carries_program_frames();

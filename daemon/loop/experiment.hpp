@@ -141,6 +141,8 @@ class Experiment {
   }
   // Cycles that had no new compass reading and used the previous one.
   std::uint64_t stale_samples() const noexcept { return stale_samples_; }
+  // The battery's voltage read at set-up, millivolts (0: not read).
+  int battery_mv() const noexcept { return battery_mv_; }
   // Whether the helper runs the brick's side.
   bool helper_active() const noexcept { return helper_active_; }
   // True when the brick paces the loop (the helper over a stream): the loop does not sleep
@@ -203,6 +205,7 @@ class Experiment {
   Result<CompassRead> take_compass_reading(const Result<protocol::LsData>& reply);
   double seconds(protocol::Clock::time_point t) const noexcept;
   bool finished_ = false;
+  int battery_mv_ = 0;
   // The helper.
   protocol::HelperClient helper_;
   bool helper_active_ = false;

@@ -121,7 +121,7 @@ ClassroomRobot::Snapshot ClassroomRobot::snapshot() const {
                            : settings_.experiment == RobotExperiment::Orientation ? "orientation"
                                                                                   : "path";
   return {settings_.name, settings_.brick, experiment, state_, settings_, latest_, last_error_, csv_, motors_stopped_,
-          mode_note_, csv_error_};
+          mode_note_, csv_error_, battery_mv_};
 }
 
 double ClassroomRobot::wake_interval_now() const {
@@ -262,6 +262,7 @@ void ClassroomRobot::run() {
         std::lock_guard lock{mutex_};
         settings_.config.rate_hz = e.config().rate_hz;
         mode_note_ = e.mode_note();
+        battery_mv_ = e.battery_mv();
         if (!e.rate_warning().empty()) last_error_ = "warning: " + e.rate_warning();
       });
       // The run's end is published before the CSV is drained and synced (a slow disk must

@@ -95,6 +95,7 @@ class ClassroomRobot {
     bool motors_stopped = false;  // the last run's stop was confirmed by the brick
     std::string mode_note;        // the mode the last run used, and why
     std::string csv_error;        // why the run's CSV is not being written now; empty when it is
+    int battery_mv = 0;           // read at the last run's set-up (0: not yet)
   };
   Snapshot snapshot() const;
   const std::string& name() const { return settings_.name; }
@@ -151,6 +152,7 @@ class ClassroomRobot {
   bool motors_stopped_ = false;
   std::string mode_note_;
   std::string csv_error_;
+  int battery_mv_ = 0;
   bool want_run_ = false;
   std::uint64_t settings_version_ = 0;  // bumped by every new setting
   bool shutting_down_ = false;

@@ -87,6 +87,7 @@ json robot_json(const ClassroomRobot::Snapshot& s, RobotMetrics& m) {
                           {"surface", fmt::format("/api/robots/{}/surface.png?v={}", s.name, surface_key(s))}}},
           {"mode", link_mode_name(cfg.mode)},
           {"mode_note", s.mode_note},
+          {"battery_mv", s.battery_mv},
           {"telemetry", s.latest ? telemetry_json(*s.latest, s.state) : json(nullptr)},
           {"last_error", s.last_error},
           {"csv", s.csv},

@@ -119,6 +119,7 @@ TEST(ClassroomApi, ListsEveryRobotWithItsStateAndTelemetry) {
   EXPECT_EQ(all[0]["state"], "running");
   EXPECT_EQ(all[0]["experiment"], "orientation");
   EXPECT_EQ(all[0]["target_deg"], 90.0);
+  EXPECT_GT(all[0]["battery_mv"].get<int>(), 6000);  // read at set-up: the emulated brick's 9 V, sagging
   EXPECT_EQ(all[1]["state"], "ready");
   for (const char* key : {"t_s", "heading_deg", "target_deg", "error_deg", "power_a", "power_b", "x_m", "y_m", "state"}) {
     EXPECT_TRUE(all[0]["telemetry"].contains(key)) << key;

@@ -278,9 +278,14 @@ TEST(RunFailsafe, GarbageRepliesEndCleanly) {
   o.emu_faults.corrupt_rate = 0.3;
   auto r = run(o, "garbage");
   EXPECT_EQ(r.status, 1);
-  // One line for the failure (the set-up fails before auto names its mode).
-  EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
-  EXPECT_EQ(r.err.rfind("nxtloop: brick emu: ", 0), 0u) << r.err;
+  // One line for the failure, the last (after the mode's, when set-up got that far).
+  ASSERT_FALSE(r.err.empty());
+  const auto last = r.err.substr(r.err.rfind('\n', r.err.size() - 2) == std::string::npos
+                                     ? 0
+                                     : r.err.rfind('\n', r.err.size() - 2) + 1);
+  EXPECT_EQ(last.rfind("nxtloop: brick emu: ", 0), 0u) << r.err;
+  EXPECT_LE(std::count(r.err.begin(), r.err.end(), '\n'), 2) << r.err;
+  EXPECT_EQ(r.err.find("nxtloop: brick emu: "), r.err.rfind("nxtloop: brick emu: ")) << r.err;
 }
 
 TEST(RunDeterminism, TheSameSeedGivesTheSameCsv) {

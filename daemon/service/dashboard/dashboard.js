@@ -201,7 +201,7 @@ const columns = [
   ["robot", (r) => r.name], ["daemon", (r) => r.daemon || "this one"], ["link", (r) => r.brick + " " + r.mode],
   ["state", (r) => r.state], ["error (deg)", (r) => (r.telemetry && r.telemetry.error_deg !== null ? r.telemetry.error_deg : "")],
   ["rate (Hz)", (r) => r.rate_hz], ["replies a cycle", (r) => (r.telemetry ? r.telemetry.replies : "")],
-  ["battery", (r) => (r.battery_mv ? (r.battery_mv / 1000).toFixed(2) + " V" : "not read")],
+  ["battery", (r) => (r.battery_mv ? (r.battery_mv / 1000).toFixed(2) + " V" : "")],
   ["last error", (r) => r.last_error || ""]];
 function scheduleTable() {
   if (tablePending) return;
