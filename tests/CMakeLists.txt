@@ -149,5 +149,6 @@ add_dependencies(dashboard_tests nxtloopd)
 pkg_check_modules(MOSQUITTO_CLIENT REQUIRED IMPORTED_TARGET libmosquitto)
 nxtloop_test(mqtt_tests daemon/mqtt_test.cpp support/headless_chromium.cpp)
 target_link_libraries(mqtt_tests PRIVATE PkgConfig::HTTPLIB nlohmann_json::nlohmann_json PkgConfig::MOSQUITTO_CLIENT)
-target_compile_definitions(mqtt_tests PRIVATE NXTLOOPD_BIN="$<TARGET_FILE:nxtloopd>")
+target_compile_definitions(mqtt_tests PRIVATE NXTLOOPD_BIN="$<TARGET_FILE:nxtloopd>"
+  NXTLOOP_EXAMPLES_DIR="${PROJECT_SOURCE_DIR}/daemon/examples")
 add_dependencies(mqtt_tests nxtloopd)

@@ -213,6 +213,7 @@ Result<ClassroomConfig, std::string> parse_classroom_config(const std::string& t
                                                     std::string::npos)) {
         c.fail(*t.get("name"), "a name is 1 to 32 letters, digits, - or _");
       }
+      if (!c.failed() && r.name == "daemon") c.fail(*t.get("name"), "'daemon' is not a robot name (MQTT's nxtloop/<site>/daemon/...)");
       if (!c.failed() && !names.insert(r.name).second) c.fail(*t.get("name"), fmt::format("duplicate robot name '{}'", r.name));
       c.string(t, "brick", r.brick);
       if (!c.failed()) {

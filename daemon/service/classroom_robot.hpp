@@ -105,7 +105,8 @@ class ClassroomRobot {
   std::chrono::steady_clock::time_point created() const { return created_; }
 
   // How fresh the robot's rows are in the API follows who watches: while a telemetry stream
-  // is open, 20 rows a second reach it; while the robot was polled (GET /api/robots, the
+  // (or the MQTT bridge's broker) is open, its rows are handed over 20 times a second (every
+  // row, in batches); while the robot was polled (GET /api/robots, the
   // dashboard's five times a second) in the last kPolledForSeconds, five; otherwise two
   // (/metrics and the latest row are then up to half a second old). Each refresh is a wake-up of
   // the robot's telemetry writer, two context switches: most of what an unwatched robot

@@ -61,7 +61,7 @@ std::optional<json> object_body(const httplib::Request& req, httplib::Response& 
 // The methods a path of the API takes, or nullptr for a path that is not the API's.
 const char* allowed_methods(const std::string& path) {
   static const std::regex gets{R"(/api/robots(/[^/]+)?|/api/robots/[^/]+/surface\.png|/api/config|/metrics|/)"};
-  static const std::regex streams{R"(/api/robots/[^/]+/telemetry)"};
+  static const std::regex streams{R"(/api/robots/[^/]+/telemetry|/api/telemetry)"};
   static const std::regex posts{R"(/api/robots/[^/]+/(start|stop|setpoint|gains|controller))"};
   if (std::regex_match(path, gets)) return "GET, HEAD";
   if (std::regex_match(path, streams)) return "GET";
@@ -96,24 +96,37 @@ namespace {
 // A robot's rows as Server-Sent Events, polled by the server's loop (at most 20 a second):
 // the newest row if there is one since the last poll, a comment every second otherwise
 // (so that a client that has gone is found out).
+// Server-Sent Events of one robot (GET /api/robots/NAME/telemetry) or of every robot
+// (GET /api/telemetry, each event with "robot": a page needs one connection, not one a
+// robot, which a browser's six a host would stall).
 class TelemetryStream final : public EventStream {
  public:
-  explicit TelemetryStream(ClassroomRobot& r) : robot_(r), last_(std::chrono::steady_clock::now()) {
-    robot_.add_viewer();  // the robot's rows come as often as the stream takes them
+  TelemetryStream(std::vector<ClassroomRobot*> robots, bool named)
+      : robots_(std::move(robots)), seen_(robots_.size(), 0), named_(named), last_(std::chrono::steady_clock::now()) {
+    for (auto* r : robots_) r->add_viewer();  // the robots' rows come as often as the stream takes them
   }
-  ~TelemetryStream() override { robot_.remove_viewer(); }
+  ~TelemetryStream() override {
+    for (auto* r : robots_) r->remove_viewer();
+  }
   bool poll(std::string& out) override {
     const auto now = std::chrono::steady_clock::now();
-    RobotState state{};
-    // Every sample since the last poll (a new stream starts with the robot's recent ones).
-    robot_.rows_after(seen_, seen_, state, rows_);
-    for (const auto& row : rows_) {
-      out += "data: ";
-      out += telemetry_json(row, state).dump();
-      out += "\n\n";
-      last_ = now;
+    bool any = false;
+    for (std::size_t i = 0; i < robots_.size(); ++i) {
+      RobotState state{};
+      // Every sample since the last poll (a new stream starts with the robot's recent ones).
+      robots_[i]->rows_after(seen_[i], seen_[i], state, rows_);
+      for (const auto& row : rows_) {
+        auto j = telemetry_json(row, state);
+        if (named_) j["robot"] = robots_[i]->name();
+        out += "data: ";
+        out += j.dump(-1, ' ', false, json::error_handler_t::replace);
+        out += "\n\n";
+        any = true;
+      }
     }
-    if (rows_.empty() && now - last_ >= std::chrono::seconds{1}) {
+    if (any) {
+      last_ = now;
+    } else if (now - last_ >= std::chrono::seconds{1}) {
       out += ": waiting\n\n";
       last_ = now;
     }
@@ -121,8 +134,9 @@ class TelemetryStream final : public EventStream {
   }
 
  private:
-  ClassroomRobot& robot_;
-  std::uint64_t seen_ = 0;
+  std::vector<ClassroomRobot*> robots_;
+  std::vector<std::uint64_t> seen_;
+  bool named_;
   std::vector<TelemetryRow> rows_;
   std::chrono::steady_clock::time_point last_;
 };
@@ -143,10 +157,18 @@ StreamOpening HttpApi::open_stream(const RequestHead& head) {
   static const std::regex stream_path{R"(/api/robots/([^/]+)/telemetry)"};
   std::smatch m;
   StreamOpening o;
-  if (head.method != "GET" || !std::regex_match(head.path, m, stream_path)) return o;  // routed as usual
+  const bool every_robot = head.path == "/api/telemetry";
+  if (head.method != "GET" || (!every_robot && !std::regex_match(head.path, m, stream_path))) return o;  // routed as usual
   if (!authorised(head.header("authorization"))) {
     o.status = 401;
     o.error_body = json{{"error", "this server needs \"Authorization: Bearer <token>\""}}.dump() + "\n";
+    return o;
+  }
+  if (every_robot) {
+    std::vector<ClassroomRobot*> all;
+    for (auto& r : robots_) all.push_back(r.get());
+    o.status = 200;
+    o.stream = std::make_unique<TelemetryStream>(std::move(all), true);
     return o;
   }
   auto* r = find(m[1]);
@@ -157,7 +179,7 @@ StreamOpening HttpApi::open_stream(const RequestHead& head) {
     return o;
   }
   o.status = 200;
-  o.stream = std::make_unique<TelemetryStream>(*r);
+  o.stream = std::make_unique<TelemetryStream>(std::vector<ClassroomRobot*>{r}, false);
   return o;
 }
 
@@ -172,8 +194,9 @@ HttpApi::HttpApi(const ServerSettings& settings, std::vector<std::unique_ptr<Cla
   auto& s = *router_;
   s.set_payload_max_length(16 * 1024);
   s.set_pre_routing_handler([this](const httplib::Request& req, httplib::Response& res) {
-    // The page and its scripts hold no data: they load without the token, the API asks for it.
-    const bool page = req.path == "/" || req.path.rfind("/static/", 0) == 0;
+    // The page and its scripts hold no data, nor does /api/config (where the broker is):
+    // they load without the token, the API asks for it.
+    const bool page = req.path == "/" || req.path.rfind("/static/", 0) == 0 || req.path == "/api/config";
     if (settings_.token.empty() || page) return httplib::Server::HandlerResponse::Unhandled;
     if (!authorised(req.get_header_value("Authorization"))) {
       error(res, 401, "this server needs \"Authorization: Bearer <token>\"");

@@ -5,6 +5,7 @@
 #include <mosquitto.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstring>
 #include <nlohmann/json.hpp>
@@ -80,21 +81,31 @@ Result<void, std::string> MqttBridge::start() {
     }
   }
   publisher_ = std::thread{[this] { publish_loop(); }};
-  commander_ = std::thread{[this] { command_loop(); }};
+  for (std::size_t i = 0; i < robots_.size(); ++i) {
+    lanes_.push_back(std::make_unique<Lane>());
+    lanes_.back()->thread = std::thread{[this, i] { command_loop(i); }};
+  }
   return {};
 }
 
 void MqttBridge::stop() {
   if (mosq_ == nullptr || stopping_.exchange(true)) return;
-  commands_cv_.notify_all();
   if (publisher_.joinable()) publisher_.join();
-  if (commander_.joinable()) commander_.join();
+  for (auto& lane : lanes_) {
+    {
+      std::lock_guard lock{lane->mutex};
+    }
+    lane->cv.notify_all();
+    if (lane->thread.joinable()) lane->thread.join();
+  }
   if (connected_.load()) {
     int mid = 0;
     mosquitto_publish(mosq_, &mid, daemon_topic_.c_str(), 7, "offline", 1, true);
   }
   mosquitto_disconnect(mosq_);
-  if (loop_started_) mosquitto_loop_stop(mosq_, false);
+  // Not connected: libmosquitto's thread may be inside a reconnection's connect() to a
+  // broker that does not answer (minutes): it is cancelled rather than waited for.
+  if (loop_started_) mosquitto_loop_stop(mosq_, !connected_.load());
   mosquitto_destroy(mosq_);
   mosq_ = nullptr;
 }
@@ -118,6 +129,9 @@ void MqttBridge::on_connect(mosquitto* m, void* self, int rc) {
   for (const auto& r : b->robots_) {
     const auto t = b->topic(r->name(), "cmd/+");
     mosquitto_subscribe(m, nullptr, t.c_str(), 1);
+    // A state of the same robot name from another daemon (retained): two robots, one name.
+    const auto state = b->topic(r->name(), "state");
+    mosquitto_subscribe(m, nullptr, state.c_str(), 0);
   }
   b->republish_ = true;  // a restarted broker has lost the retained states
   logging::get("daemon.mqtt")->info("mqtt: connected to {} as {}", b->settings_.url, b->client_id_);
@@ -132,55 +146,76 @@ void MqttBridge::on_disconnect(mosquitto*, void* self, int rc) {
 
 void MqttBridge::on_message(mosquitto*, void* self, const mosquitto_message* message) {
   auto* b = static_cast<MqttBridge*>(self);
-  // nxtloop/<site>/<robot>/cmd/<verb>
+  // nxtloop/<site>/<robot>/cmd/<verb>, or nxtloop/<site>/<robot>/state
   const std::string t = message->topic;
   const std::string prefix = fmt::format("nxtloop/{}/", b->settings_.site);
   if (t.rfind(prefix, 0) != 0) return;
   const auto rest = t.substr(prefix.size());
+  const std::string payload{static_cast<const char*>(message->payload), static_cast<std::size_t>(message->payloadlen)};
+  if (rest.ends_with("/state")) {
+    const auto name = rest.substr(0, rest.size() - 6);
+    const auto body = json::parse(payload, nullptr, false);
+    const std::string owner = body.is_object() && body.contains("daemon") && body["daemon"].is_string()
+                                  ? body["daemon"].get<std::string>()
+                                  : std::string{};
+    if (!owner.empty() && owner != b->client_id_) {
+      std::lock_guard lock{b->duplicates_mutex_};
+      if (std::find(b->duplicates_reported_.begin(), b->duplicates_reported_.end(), name) ==
+          b->duplicates_reported_.end()) {
+        b->duplicates_reported_.push_back(name);
+        b->counters_.duplicate_names.fetch_add(1);
+        logging::get("daemon.mqtt")
+            ->warn("mqtt: robot '{}' is also daemon '{}''s in site '{}': robot names must be unique in a site "
+                   "(both daemons take its commands)",
+                   name, owner, b->settings_.site);
+      }
+    }
+    return;
+  }
   const auto slash = rest.find("/cmd/");
   if (slash == std::string::npos) return;
-  Command c{rest.substr(0, slash), rest.substr(slash + 5),
-            std::string{static_cast<const char*>(message->payload), static_cast<std::size_t>(message->payloadlen)}};
-  {
-    std::lock_guard lock{b->commands_mutex_};
-    if (b->commands_.size() >= 256) return;  // a flood: dropped (QoS 1 does not promise a queue)
-    b->commands_.push_back(std::move(c));
+  const auto robot = rest.substr(0, slash);
+  for (std::size_t i = 0; i < b->robots_.size(); ++i) {
+    if (b->robots_[i]->name() != robot || i >= b->lanes_.size()) continue;
+    auto& lane = *b->lanes_[i];
+    {
+      std::lock_guard lock{lane.mutex};
+      if (lane.commands.size() >= 64) return;  // a flood: dropped (QoS 1 does not promise a queue)
+      lane.commands.push_back({rest.substr(slash + 5), payload});
+    }
+    lane.cv.notify_one();
   }
-  b->commands_cv_.notify_one();
 }
 
-void MqttBridge::command_loop() {
+void MqttBridge::command_loop(std::size_t index) {
+  auto& lane = *lanes_[index];
+  ClassroomRobot& robot = *robots_[index];
   for (;;) {
     Command c;
     {
-      std::unique_lock lock{commands_mutex_};
-      commands_cv_.wait(lock, [&] { return stopping_.load() || !commands_.empty(); });
+      std::unique_lock lock{lane.mutex};
+      lane.cv.wait(lock, [&] { return stopping_.load() || !lane.commands.empty(); });
       if (stopping_.load()) return;
-      c = std::move(commands_.front());
-      commands_.pop_front();
+      c = std::move(lane.commands.front());
+      lane.commands.pop_front();
     }
-    ClassroomRobot* robot = nullptr;
-    for (auto& r : robots_) {
-      if (r->name() == c.robot) robot = r.get();
-    }
-    if (robot == nullptr) continue;  // not ours: we did not subscribe to it
     counters_.commands.fetch_add(1);
     json reply;
     const json body = c.payload.empty() ? json::object() : json::parse(c.payload, nullptr, false);
-    if (body.is_discarded() || (!body.is_object() && !c.payload.empty())) {
-      reply = {{"ok", false}, {"verb", c.verb}, {"error", "the body must be a JSON object"}};
+    if (!body.is_object()) {
+      reply = {{"ok", false}, {"verb", c.verb}, {"error", "the body must be a JSON object (or nothing)"}};
     } else {
-      const auto answer = run_robot_command(*robot, c.verb, body.is_object() ? body : json::object());
+      const auto answer = run_robot_command(robot, c.verb, body);
       if (answer.status == 200) {
         reply = answer.body;
         reply["verb"] = c.verb;
       } else {
         reply = {{"ok", false}, {"verb", c.verb}, {"error", answer.error}};
       }
-      if (body.is_object() && body.contains("id")) reply["id"] = body["id"];
+      if (body.contains("id")) reply["id"] = body["id"];
     }
     if (!reply.value("ok", false)) counters_.refused_commands.fetch_add(1);
-    publish(topic(c.robot, "reply"), reply.dump(-1, ' ', false, json::error_handler_t::replace), 1, false);
+    publish(topic(robot.name(), "reply"), reply.dump(-1, ' ', false, json::error_handler_t::replace), 1, false);
   }
 }
 
@@ -208,6 +243,7 @@ bool MqttBridge::try_first_connection() {
 
 void MqttBridge::publish_loop() {
   struct Seen {
+    bool synced = false;  // the first poll after a connection starts from the newest row
     std::uint64_t sequence = 0;
     std::string state;  // the last state published, without its counters and telemetry
     std::chrono::steady_clock::time_point at{};
@@ -240,21 +276,23 @@ void MqttBridge::publish_loop() {
       RobotState state{};
       // Every sample since the last poll, one message each; the first poll after a
       // connection starts from now (a broker keeps no history of telemetry).
-      if (s.sequence == 0 || all) {
+      if (!s.synced || all) {
         std::uint64_t newest = 0;
         r->row_after(0, newest, state);
         s.sequence = std::max(s.sequence, newest);
+        s.synced = true;
       }
       r->rows_after(s.sequence, s.sequence, state, rows);
-      for (const auto& row : rows) publish(topic(r->name(), "telemetry"), telemetry_json(row, state).dump(), 0, false);
+      const auto dump = [](const json& j) { return j.dump(-1, ' ', false, json::error_handler_t::replace); };
+      for (const auto& row : rows) publish(topic(r->name(), "telemetry"), dump(telemetry_json(row, state)), 0, false);
       auto body = robot_json(r->snapshot(), r->metrics());
       body["daemon"] = client_id_;  // which daemon owns it (and answers its commands)
       auto key = body;
       key.erase("telemetry");
       key.erase("counters");
-      const auto text = key.dump();
+      const auto text = dump(key);
       if (all || text != s.state || now - s.at >= kCountersEvery) {
-        publish(topic(r->name(), "state"), body.dump(), 1, true);
+        publish(topic(r->name(), "state"), dump(body), 1, true);
         s.state = text;
         s.at = now;
       }

@@ -4,8 +4,8 @@
 //
 //   nxtloop/<site>/<robot>/state       retained: the object GET /api/robots/{name} returns,
 //                                      when it changes (its counters at most once a second)
-//   nxtloop/<site>/<robot>/telemetry   QoS 0: one object per sample, the SSE event's fields,
-//                                      at most the SSE stream's rate (20 a second)
+//   nxtloop/<site>/<robot>/telemetry   QoS 0: one object per sample (every sample, up to the
+//                                      robot's rate), the SSE event's fields, sent every 50 ms
 //   nxtloop/<site>/<robot>/cmd/<verb>  QoS 1, to the daemon: setpoint, gains, controller,
 //                                      start, stop, with the HTTP API's JSON body
 //   nxtloop/<site>/<robot>/reply       QoS 1: {"ok": true, "verb": ..., ...} or {"ok": false,
@@ -13,8 +13,11 @@
 //   nxtloop/<site>/daemon/<client id>  retained "online"; "offline" as the last will
 //
 // Control never waits on the broker: libmosquitto's own thread talks to it and reconnects
-// (0.5 s, doubling to 8 s), the publisher thread reads the robots' snapshots, and commands
-// run on a thread of their own (a stop waits for the run's end, up to a second).
+// (its exponential backoff, 1 to 8 s), the publisher thread reads the robots' snapshots, and
+// each robot's commands run on a thread of that robot's (a stop waits for its run's end, up
+// to a second, without holding another robot's stop). A robot's name must be unique in its
+// site: a retained state of the same name from another daemon is reported (the log, the
+// counter) and its commands are still answered by both.
 #pragma once
 
 #include <atomic>
@@ -38,6 +41,7 @@ namespace nxtloop::daemon {
 
 struct MqttCounters {
   std::atomic<std::uint64_t> connects{0}, disconnects{0}, published{0}, commands{0}, refused_commands{0};
+  std::atomic<std::uint64_t> duplicate_names{0};  // robots of ours another daemon also has
 };
 
 class MqttBridge {
@@ -62,7 +66,7 @@ class MqttBridge {
   static void on_message(mosquitto*, void* self, const mosquitto_message* message);
   void publish_loop();
   bool try_first_connection();
-  void command_loop();
+  void command_loop(std::size_t robot);
   void publish(const std::string& topic, const std::string& payload, int qos, bool retain);
   std::string topic(const std::string& robot, const std::string& leaf) const;
 
@@ -78,13 +82,19 @@ class MqttBridge {
   bool warned_ = false;
   MqttCounters counters_;
   std::thread publisher_;
-  std::thread commander_;
   struct Command {
-    std::string robot, verb, payload;
+    std::string verb, payload;
   };
-  std::mutex commands_mutex_;
-  std::condition_variable commands_cv_;
-  std::deque<Command> commands_;
+  // One lane a robot: its queue and its thread.
+  struct Lane {
+    std::mutex mutex;
+    std::condition_variable cv;
+    std::deque<Command> commands;
+    std::thread thread;
+  };
+  std::vector<std::unique_ptr<Lane>> lanes_;
+  std::mutex duplicates_mutex_;
+  std::vector<std::string> duplicates_reported_;
 };
 
 }  // namespace nxtloop::daemon

@@ -20,7 +20,8 @@ struct CommandAnswer {
 
 // The verbs: "setpoint" {"target_deg": N} | {"waypoints": [[x, y], ...]}; "gains" {"ge",
 // "gr", "gu"}; "controller" {"kind": "fuzzy-pd"} | {"kind": "pid", "pid": [KP, KI, KD]} |
-// {"kind": "fll"|"fis", "name": "mine.fll", "text": "..."}; "start" and "stop" (any body;
+// {"kind": "fll"|"fis", "name": "mine.fll", "text": "..."}; "start" and "stop" (no body, or
+// any JSON object;
 // stop answers once the run has ended, at most a second, with the state and whether the
 // brick confirmed the motors stopped).
 CommandAnswer run_robot_command(ClassroomRobot& robot, std::string_view verb, const nlohmann::json& body);

@@ -293,6 +293,36 @@ TEST(ClassroomApi, TelemetryStreamsAsServerSentEventsEverySample) {
   for (std::size_t i = 1; i < cycles.size(); ++i) EXPECT_EQ(cycles[i], cycles[i - 1] + 1) << i;
 }
 
+// Every robot's samples on one stream (the dashboard's one connection), with the token.
+TEST(ClassroomApi, OneStreamCarriesEveryRobotsSamples) {
+  Classroom c{"[[robot]]\nname = \"r3\"\nexperiment = \"path\"\nwaypoints = [[1, 0]]\n", "s3cret"};
+  std::map<std::string, std::vector<std::uint64_t>> cycles;
+  std::string buffer;
+  auto res = c.client->Get("/api/telemetry", [&](const char* data, std::size_t n) {
+    buffer.append(data, n);
+    std::size_t at = 0;
+    while ((at = buffer.find("\n\n")) != std::string::npos) {
+      const auto event = buffer.substr(0, at);
+      buffer.erase(0, at + 2);
+      if (event.rfind("data: ", 0) != 0) continue;
+      const auto j = json::parse(event.substr(6), nullptr, false);
+      cycles[j.value("robot", std::string{})].push_back(j.value("cycle", std::uint64_t{0}));
+    }
+    return cycles["r1"].size() < 20 || cycles["r3"].size() < 20;
+  });
+  EXPECT_GE(cycles["r1"].size(), 20u);
+  EXPECT_GE(cycles["r3"].size(), 20u);
+  EXPECT_EQ(cycles.count("r2"), 0u);  // idle: no samples
+  for (const auto& [robot, seen] : cycles) {
+    for (std::size_t i = 1; i < seen.size(); ++i) EXPECT_EQ(seen[i], seen[i - 1] + 1) << robot << " " << i;
+  }
+  httplib::Client anonymous{"127.0.0.1", c.port};
+  auto refused = anonymous.Get("/api/telemetry");
+  ASSERT_TRUE(refused);
+  EXPECT_EQ(refused->status, 401);
+  EXPECT_EQ(anonymous.Get("/api/config")->status, 200);  // no secret in it: the page reads it first
+}
+
 TEST(ClassroomApi, MetricsInPrometheusText) {
   Classroom c;
   ASSERT_TRUE(c.eventually([&] { return c.robots[0]->metrics().cycles > 5; }));

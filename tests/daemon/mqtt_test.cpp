@@ -12,7 +12,9 @@
 
 #include <fmt/format.h>
 
+#include <atomic>
 #include <chrono>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -58,9 +60,11 @@ bool eventually(Pred p, std::chrono::milliseconds limit) {
 // A subscriber to nxtloop/<site>/#, keeping every topic's last message and every reply.
 class Listener {
  public:
-  Listener(int port, const std::string& site) : site_(site) {
+  Listener(int port, const std::string& site, const std::string& user = "", const std::string& password = "")
+      : site_(site) {
     mosquitto_lib_init();
     m_ = mosquitto_new(nullptr, true, this);
+    if (!user.empty()) mosquitto_username_pw_set(m_, user.c_str(), password.c_str());
     mosquitto_message_callback_set(m_, [](mosquitto*, void* self, const mosquitto_message* msg) {
       auto* l = static_cast<Listener*>(self);
       std::lock_guard lock{l->mutex_};
@@ -71,8 +75,9 @@ class Listener {
       }
       if (std::string{msg->topic}.ends_with("/reply")) l->replies_.push_back({msg->topic, payload});
     });
-    mosquitto_connect_callback_set(m_, [](mosquitto* m, void* self, int) {
+    mosquitto_connect_callback_set(m_, [](mosquitto* m, void* self, int rc) {
       auto* l = static_cast<Listener*>(self);
+      l->accepted_ = rc == 0;
       mosquitto_subscribe(m, nullptr, ("nxtloop/" + l->site_ + "/#").c_str(), 1);
     });
     connected_ = mosquitto_connect(m_, "127.0.0.1", port, 10) == MOSQ_ERR_SUCCESS;
@@ -84,6 +89,7 @@ class Listener {
     mosquitto_destroy(m_);
   }
   bool connected() const { return connected_; }
+  bool accepted() const { return accepted_.load(); }
   std::optional<std::string> last(const std::string& leaf) {
     std::lock_guard lock{mutex_};
     const auto it = last_.find("nxtloop/" + site_ + "/" + leaf);
@@ -110,6 +116,7 @@ class Listener {
   std::string site_;
   mosquitto* m_ = nullptr;
   bool connected_ = false;
+  std::atomic<bool> accepted_{false};
   std::mutex mutex_;
   std::map<std::string, std::string> last_;
   std::vector<std::pair<std::string, std::string>> replies_;
@@ -118,12 +125,14 @@ class Listener {
 
 struct Broker {
   // ws_port: a websockets listener too (for the dashboard), bound to the loopback interface.
-  Broker(const std::filesystem::path& dir, int port, int ws_port = 0) : dir_(dir), port_(port), ws_port_(ws_port) {
+  Broker(const std::filesystem::path& dir, int port, int ws_port = 0, std::string extra = "")
+      : dir_(dir), port_(port), ws_port_(ws_port), extra_(std::move(extra)) {
     start();
   }
   void start() {
     std::ofstream conf{dir_ / "mosquitto.conf"};
-    conf << "listener " << port_ << " 127.0.0.1\nallow_anonymous true\nlog_dest none\n";
+    conf << "listener " << port_ << " 127.0.0.1\nlog_dest none\n"
+         << (extra_.empty() ? "allow_anonymous true\n" : extra_);
     if (ws_port_ > 0) conf << "listener " << ws_port_ << "\nbind_interface lo\nsocket_domain ipv4\nprotocol websockets\n";
     conf.close();
     process = std::make_unique<ChildProcess>(std::vector<std::string>{kBroker, "-c", (dir_ / "mosquitto.conf").string()});
@@ -134,18 +143,19 @@ struct Broker {
   std::filesystem::path dir_;
   int port_;
   int ws_port_;
+  std::string extra_;
   std::unique_ptr<ChildProcess> process;
 };
 
 struct Daemon {
   Daemon(const std::filesystem::path& dir, const std::string& name, int broker_port, const std::string& site,
-         const std::string& robots, int ws_port = 0) {
+         const std::string& robots, int ws_port = 0, const std::string& mqtt_extra = "") {
     const auto config = dir / (name + ".toml");
     std::ofstream{config} << "[server]\nlisten = \"127.0.0.1:0\"\nlog_dir = \"" << (dir / name).string() << "\"\n"
                           << "[mqtt]\nurl = \"mqtt://127.0.0.1:" << broker_port << "\"\nsite = \"" << site
                           << "\"\nclient_id = \"" << name << "\"\n"
                           << (ws_port > 0 ? "websocket_url = \"ws://127.0.0.1:" + std::to_string(ws_port) + "\"\n" : "")
-                          << robots;
+                          << mqtt_extra << robots;
     process = std::make_unique<ChildProcess>(
         std::vector<std::string>{NXTLOOPD_BIN, "--config", config.string(), "--log-level", "error"});
     auto ready = process->read_line(20s);
@@ -221,7 +231,7 @@ TEST(Mqtt, TwoDaemonsOneBrokerCommandsRestartsAndTheLastWill) {
   broker.stop();
   std::this_thread::sleep_for(1500ms);
   const auto during = d1.get("/api/robots/a1");
-  EXPECT_GT(during["counters"]["cycles"].get<std::uint64_t>(), cycles_before + 10) << "the robot waited on the broker";
+  EXPECT_GT(during["counters"]["cycles"].get<std::uint64_t>(), cycles_before + 20) << "the robot waited on the broker";
   EXPECT_EQ(during["state"], "running");
   broker.start();
   Listener again{port, site};
@@ -240,6 +250,42 @@ TEST(Mqtt, TwoDaemonsOneBrokerCommandsRestartsAndTheLastWill) {
   EXPECT_TRUE(eventually([&] { return again.last("daemon/d2") == "offline"; }, 10s));
   EXPECT_EQ(again.last("daemon/d1"), "online");
   d1.process->terminate();
+  std::filesystem::remove_all(dir);
+}
+
+// The example broker ACL (daemon/examples/mosquitto/nxtloop.acl): a daemon's account for its
+// robots, a student's account named as their robot commands it and only it.
+TEST(Mqtt, TheExampleAclLetsAStudentCommandOnlyTheirRobot) {
+  if (::access(kBroker, X_OK) != 0 || ::access("/usr/bin/mosquitto_passwd", X_OK) != 0) {
+    GTEST_SKIP() << "mosquitto is not installed (scripts/setup installs it)";
+  }
+  const auto dir = std::filesystem::temp_directory_path() / ("nxtloop-mqtt-acl-" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  const auto passwd = dir / "passwd";
+  std::ofstream{passwd} << "";
+  for (const auto& [user, password] : {std::pair{"daemon-pc2", "d2pw"}, std::pair{"r3", "r3pw"}}) {
+    const std::string cmd = "/usr/bin/mosquitto_passwd -b " + passwd.string() + " " + user + " " + password;
+    ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
+  }
+  const int port = free_port();
+  Broker broker{dir, port, 0,
+                "allow_anonymous false\npassword_file " + passwd.string() + "\nacl_file " NXTLOOP_EXAMPLES_DIR
+                "/mosquitto/nxtloop.acl\n"};
+  Daemon d{dir, "pc2", port, "classroom",
+           "[[robot]]\nname = \"r3\"\nexperiment = \"idle\"\n[[robot]]\nname = \"r4\"\nexperiment = \"idle\"\n", 0,
+           "username = \"daemon-pc2\"\npassword = \"d2pw\"\n"};
+  ASSERT_GT(d.port, 0);
+  Listener student{port, "classroom", "r3", "r3pw"};
+  ASSERT_TRUE(eventually([&] { return student.accepted() && student.state("r3") && student.state("r4"); }, 20s))
+      << "the student reads the class's states";
+  student.command("r3", "setpoint", R"({"target_deg": 30, "id": 1})");
+  student.command("r4", "setpoint", R"({"target_deg": 40, "id": 2})");  // not theirs: the broker drops it
+  ASSERT_TRUE(eventually([&] { return d.get("/api/robots/r3")["target_deg"] == 30.0; }, 10s));
+  ASSERT_TRUE(eventually([&] { return !student.replies().empty(); }, 10s));
+  std::this_thread::sleep_for(1s);
+  EXPECT_EQ(d.get("/api/robots/r4")["target_deg"], 90.0) << "a student commanded another's robot";
+  EXPECT_EQ(student.replies().size(), 1u);
+  d.process->terminate();
   std::filesystem::remove_all(dir);
 }
 
@@ -296,6 +342,7 @@ TEST(Mqtt, OneDashboardShowsEveryRobotOfEveryDaemon) {
   const auto sent = browser.evaluate(
       *tab, "command('b1', 'setpoint', {target_deg: 30}).then(r => 'ok').catch(e => e.message)", 10s);
   ASSERT_TRUE(sent.has_value()) << browser.error();
+  EXPECT_EQ(*sent, "ok") << "the reply did not come back to the page";
   EXPECT_TRUE(eventually([&] { return d2.get("/api/robots/b1")["target_deg"] == 30.0; }, 10s))
       << "the command did not reach b1's daemon";
   EXPECT_EQ(browser.close(), 0);

@@ -145,7 +145,8 @@ std::optional<std::string> HeadlessChromium::open(const std::string& url, std::c
 
 std::optional<nlohmann::json> HeadlessChromium::evaluate(const std::string& session, const std::string& expression,
                                                          std::chrono::milliseconds timeout) {
-  auto result = call("Runtime.evaluate", {{"expression", expression}, {"returnByValue", true}}, session, timeout);
+  auto result = call("Runtime.evaluate", {{"expression", expression}, {"returnByValue", true}, {"awaitPromise", true}},
+                     session, timeout);
   if (!result || result->contains("exceptionDetails")) return std::nullopt;
   return (*result)["result"].value("value", nlohmann::json{});
 }

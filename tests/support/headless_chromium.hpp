@@ -27,7 +27,8 @@ class HeadlessChromium {
   bool started() const { return pid_ > 0; }
   // A new tab on `url`; returns its session, or nullopt (error() says why).
   std::optional<std::string> open(const std::string& url, std::chrono::milliseconds timeout);
-  // Evaluates a JavaScript expression in the tab; its JSON value (by value), or nullopt.
+  // Evaluates a JavaScript expression in the tab (a promise: its result); its JSON value (by
+  // value), or nullopt.
   std::optional<nlohmann::json> evaluate(const std::string& session, const std::string& expression,
                                          std::chrono::milliseconds timeout);
   // Evaluates `expression` every 100 ms until `done(value)` or the timeout; the last value.

@@ -104,7 +104,7 @@ function makePanel(robot) {
   const opts = (title, s) => ({title, width: 590, height: 170, scales: {x: {time: false}}, series: [{label: "t (s)"}, ...s]});
   const p = {
     root, state, error, mode, controller, surface, show, trajectory, controllerKey: "", last: -1, gaps: 0,
-    path: [], waypoints: [], drawPending: false, data: [[], [], [], []], power: [[], [], []],
+    path: [], waypoints: [], drawPending: false, lastUnix: -Infinity, data: [[], [], [], []], power: [[], [], []],
     headingPlot: new uPlot(opts("heading (deg)", [series("heading", "#1f77b4"), series("target", "#555"), series("error", "#d62728")]),
                            [[], [], [], []], heading),
     powerPlot: new uPlot(opts("motor power", [series("A (left)", "#2ca02c"), series("B (right)", "#ff7f0e")]), [[], [], []], powers),
@@ -144,11 +144,17 @@ function update(robot) {
 // One sample (an SSE event, an MQTT telemetry message): every one is plotted.
 function sample(name, t) {
   const p = panels.get(name);
-  if (!p || t.cycle === p.last) return;
-  if (p.last >= 0 && t.cycle !== p.last + 1 && t.cycle > p.last) p.gaps += t.cycle - p.last - 1;
-  if (t.cycle < p.last) {  // a new run
+  if (!p) return;
+  // A sample seen already (a stream that reconnected starts with the robot's recent ones).
+  if (t.unix_s !== undefined && t.unix_s <= p.lastUnix) return;
+  p.lastUnix = t.unix_s === undefined ? p.lastUnix : t.unix_s;
+  if (p.last >= 0 && t.cycle < p.last) {  // a new run (a setpoint, gains, a controller): new plots
+    p.data.forEach((a) => (a.length = 0));
+    p.power.forEach((a) => (a.length = 0));
     p.path = [];
+    p.last = -1;
   }
+  if (p.last >= 0 && t.cycle > p.last + 1) p.gaps += t.cycle - p.last - 1;
   p.last = t.cycle;
   const push = (arrays, values) => arrays.forEach((a, i) => { a.push(values[i]); if (a.length > kPoints) a.shift(); });
   push(p.data, [t.t_s, t.heading_deg, t.target_deg, t.error_deg]);
@@ -240,47 +246,106 @@ function own(robot) { return !broker || !robot.daemon || robot.daemon === thisDa
 async function command(name, verb, body) {
   const p = panels.get(name);
   if (!broker || own(p.robot)) return api(`/api/robots/${name}/${verb}`, body);
+  // Not queued while the broker is away: a command that timed out must not run later.
+  if (!broker.connected) throw new Error("the broker is away: not sent");
   const id = `dash-${nextId++}`;
   return new Promise((resolve, reject) => {
-    const timer = setTimeout(() => { pending.delete(id); reject(new Error("no reply from the robot's daemon")); }, 5000);
+    const timer = setTimeout(() => {
+      pending.delete(id);
+      reject(new Error("no reply from the robot's daemon (offline, or the broker refused this account the command)"));
+    }, 5000);
     pending.set(id, (reply) => { clearTimeout(timer); reply.ok ? resolve(reply) : reject(new Error(reply.error)); });
     broker.publish(`nxtloop/${site}/${name}/cmd/${verb}`, JSON.stringify({...body, id}), {qos: 1});
   });
 }
 
+// A daemon that went offline (its last will, or its stop): its robots' states are old.
+const offlineDaemons = new Set();
+function markDaemon(daemon, online) {
+  online ? offlineDaemons.delete(daemon) : offlineDaemons.add(daemon);
+  for (const [name, r] of overview) {
+    if (r.daemon !== daemon) continue;
+    const p = panels.get(name);
+    if (!online) r.state = "offline";
+    if (p) { p.state.textContent = r.state; p.state.className = "state " + r.state; p.root.setAttribute("data-state", r.state); }
+  }
+  scheduleTable();
+}
+
 function fromBroker(config) {
   site = config.site;
   thisDaemon = config.daemon;
-  broker = mqtt.connect(config.websocket_url, {reconnectPeriod: 1000});
+  // A broker with accounts: asked once a tab (sessionStorage), as the token is.
+  const account = JSON.parse(sessionStorage.getItem("nxtloop-broker") || "null");
+  broker = mqtt.connect(config.websocket_url, {reconnectPeriod: 1000, ...(account || {})});
   const status = document.getElementById("status");
   broker.on("connect", () => {
     status.textContent = `broker ${config.websocket_url}, site ${site}`;
-    broker.subscribe([`nxtloop/${site}/+/state`, `nxtloop/${site}/+/telemetry`, `nxtloop/${site}/+/reply`], {qos: 0});
+    broker.subscribe([`nxtloop/${site}/+/state`, `nxtloop/${site}/+/telemetry`, `nxtloop/${site}/+/reply`,
+                      `nxtloop/${site}/daemon/+`], {qos: 0});
+  });
+  broker.on("error", (e) => {
+    status.textContent = "broker: " + e.message;
+    if (/auth|Not authorized|Bad user/i.test(e.message)) {
+      const username = prompt("The broker needs an account (user name):");
+      if (username) {
+        sessionStorage.setItem("nxtloop-broker", JSON.stringify({username, password: prompt("Password:") || ""}));
+        location.reload();
+      }
+    }
   });
   broker.on("offline", () => { status.textContent = "broker away: reconnecting"; });
   broker.on("message", (topic, payload) => {
     const [, , name, leaf] = topic.split("/");
+    const text = payload.toString();
+    if (name === "daemon") return markDaemon(leaf, text === "online");
     let body;
-    try { body = JSON.parse(payload.toString()); } catch (e) { return; }
-    if (name === "daemon") return;
-    if (leaf === "state") update(body);
-    else if (leaf === "telemetry") sample(name, body);
+    try { body = JSON.parse(text); } catch (e) { return; }
+    if (leaf === "state") {
+      if (body.daemon && offlineDaemons.has(body.daemon)) body.state = "offline";
+      update(body);
+    } else if (leaf === "telemetry") sample(name, body);
     else if (leaf === "reply" && body.id && pending.has(body.id)) { pending.get(body.id)(body); pending.delete(body.id); }
   });
 }
 
+// Every robot's samples on one stream (GET /api/telemetry), read with fetch so that the token
+// goes in its header; read again after a second if it ends.
+async function stream() {
+  const headers = token() ? {Authorization: "Bearer " + token()} : {};
+  try {
+    const res = await fetch("/api/telemetry", {headers});
+    if (!res.ok) throw new Error(res.statusText);
+    const reader = res.body.getReader();
+    const decoder = new TextDecoder();
+    let buffer = "";
+    for (;;) {
+      const {value, done} = await reader.read();
+      if (done) break;
+      buffer += decoder.decode(value, {stream: true});
+      let at;
+      while ((at = buffer.indexOf("\n\n")) >= 0) {
+        const event = buffer.slice(0, at);
+        buffer = buffer.slice(at + 2);
+        if (event.startsWith("data: ")) {
+          const t = JSON.parse(event.slice(6));
+          sample(t.robot, t);
+        }
+      }
+    }
+  } catch (e) {
+    document.getElementById("status").textContent = "telemetry: " + e.message;
+  }
+  setTimeout(stream, 1000);
+}
+
 function fromThisDaemon() {
-  const streams = new Map();
+  let streaming = false;
   const poll = async () => {
     try {
       const robots = await api("/api/robots");
       robots.forEach(update);
-      for (const r of robots) {
-        if (streams.has(r.name)) continue;
-        const es = new EventSource(`/api/robots/${r.name}/telemetry`);
-        es.onmessage = (e) => sample(r.name, JSON.parse(e.data));
-        streams.set(r.name, es);
-      }
+      if (!streaming) { streaming = true; stream(); }
       document.getElementById("status").textContent = `${robots.length} robots, ${new Date().toLocaleTimeString()}`;
     } catch (e) {
       document.getElementById("status").textContent = "no answer: " + e.message;
