@@ -9,6 +9,7 @@
 #include <fmt/format.h>
 #include <httplib.h>
 
+#include <array>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -96,14 +97,51 @@ namespace {
 // A robot's rows as Server-Sent Events, polled by the server's loop (at most 20 a second):
 // the newest row if there is one since the last poll, a comment every second otherwise
 // (so that a client that has gone is found out).
+}  // namespace
+
+// Each row of a robot as an SSE event, serialised once whatever the number of streams that
+// send it (256 streams of a 100 Hz robot would otherwise each serialise 100 rows a second).
+struct EventCache {
+  struct Slot {
+    std::uint64_t sequence = 0;
+    std::string plain, named;  // the event's JSON, without and with "robot"
+  };
+  std::mutex mutex;
+  std::array<Slot, ClassroomRobot::kRecentRows> slots;
+  // The event "data: {...}\n\n" of row number `sequence`.
+  void append(std::string& out, std::uint64_t sequence, const TelemetryRow& row, RobotState state, const std::string& robot,
+              bool named) {
+    std::lock_guard lock{mutex};
+    auto& slot = slots[sequence % slots.size()];
+    if (slot.sequence != sequence || slot.plain.empty()) {
+      auto j = telemetry_json(row, state);
+      slot.plain = j.dump(-1, ' ', false, json::error_handler_t::replace);
+      j["robot"] = robot;
+      slot.named = j.dump(-1, ' ', false, json::error_handler_t::replace);
+      slot.sequence = sequence;
+    }
+    out += "data: ";
+    out += named ? slot.named : slot.plain;
+    out += "\n\n";
+  }
+};
+
+namespace {
+
 // Server-Sent Events of one robot (GET /api/robots/NAME/telemetry) or of every robot
 // (GET /api/telemetry, each event with "robot": a page needs one connection, not one a
 // robot, which a browser's six a host would stall).
 class TelemetryStream final : public EventStream {
  public:
-  TelemetryStream(std::vector<ClassroomRobot*> robots, bool named)
-      : robots_(std::move(robots)), seen_(robots_.size(), 0), named_(named), last_(std::chrono::steady_clock::now()) {
+  TelemetryStream(std::vector<ClassroomRobot*> robots, std::vector<EventCache*> caches, bool named)
+      : robots_(std::move(robots)), caches_(std::move(caches)), seen_(robots_.size(), 0), named_(named),
+        last_(std::chrono::steady_clock::now()) {
     for (auto* r : robots_) r->add_viewer();  // the robots' rows come as often as the stream takes them
+    // From now on: no backlog.
+    for (std::size_t i = 0; i < robots_.size(); ++i) {
+      RobotState state{};
+      robots_[i]->row_after(0, seen_[i], state);
+    }
   }
   ~TelemetryStream() override {
     for (auto* r : robots_) r->remove_viewer();
@@ -113,14 +151,11 @@ class TelemetryStream final : public EventStream {
     bool any = false;
     for (std::size_t i = 0; i < robots_.size(); ++i) {
       RobotState state{};
-      // Every sample since the last poll (a new stream starts with the robot's recent ones).
-      robots_[i]->rows_after(seen_[i], seen_[i], state, rows_);
-      for (const auto& row : rows_) {
-        auto j = telemetry_json(row, state);
-        if (named_) j["robot"] = robots_[i]->name();
-        out += "data: ";
-        out += j.dump(-1, ' ', false, json::error_handler_t::replace);
-        out += "\n\n";
+      // Every sample since the last poll, in order; row k's number follows from the first's.
+      const std::uint64_t after = seen_[i];
+      const std::uint64_t lost = robots_[i]->rows_after(after, seen_[i], state, rows_);
+      for (std::size_t k = 0; k < rows_.size(); ++k) {
+        caches_[i]->append(out, after + 1 + lost + k, rows_[k], state, robots_[i]->name(), named_);
         any = true;
       }
     }
@@ -135,6 +170,7 @@ class TelemetryStream final : public EventStream {
 
  private:
   std::vector<ClassroomRobot*> robots_;
+  std::vector<EventCache*> caches_;
   std::vector<std::uint64_t> seen_;
   bool named_;
   std::vector<TelemetryRow> rows_;
@@ -166,9 +202,10 @@ StreamOpening HttpApi::open_stream(const RequestHead& head) {
   }
   if (every_robot) {
     std::vector<ClassroomRobot*> all;
-    for (auto& r : robots_) all.push_back(r.get());
+    std::vector<EventCache*> caches;
+    for (std::size_t i = 0; i < robots_.size(); ++i) all.push_back(robots_[i].get()), caches.push_back(caches_[i].get());
     o.status = 200;
-    o.stream = std::make_unique<TelemetryStream>(std::move(all), true);
+    o.stream = std::make_unique<TelemetryStream>(std::move(all), std::move(caches), true);
     return o;
   }
   auto* r = find(m[1]);
@@ -179,12 +216,17 @@ StreamOpening HttpApi::open_stream(const RequestHead& head) {
     return o;
   }
   o.status = 200;
-  o.stream = std::make_unique<TelemetryStream>(std::vector<ClassroomRobot*>{r}, false);
+  EventCache* cache = nullptr;
+  for (std::size_t i = 0; i < robots_.size(); ++i) {
+    if (robots_[i].get() == r) cache = caches_[i].get();
+  }
+  o.stream = std::make_unique<TelemetryStream>(std::vector<ClassroomRobot*>{r}, std::vector<EventCache*>{cache}, false);
   return o;
 }
 
 HttpApi::HttpApi(const ServerSettings& settings, std::vector<std::unique_ptr<ClassroomRobot>>& robots)
     : settings_(settings), robots_(robots), router_(std::make_unique<HttpRouter>()) {
+  for (std::size_t i = 0; i < robots_.size(); ++i) caches_.push_back(std::make_unique<EventCache>());
   HttpServerOptions options;
   options.max_streams = settings.max_streams;
   options.tls_cert_file = settings.tls_cert_file;

@@ -31,6 +31,8 @@ struct Response;
 
 namespace nxtloop::daemon {
 
+struct EventCache;
+
 struct RequestHead;
 struct StreamOpening;
 struct HttpCounters;
@@ -62,7 +64,8 @@ class HttpApi {
   std::unique_ptr<HttpRouter> router_;
   std::unique_ptr<HttpServer> server_;
   std::mutex surface_mutex_;
-  std::string broker_site_, broker_websocket_, broker_daemon_;  // one surface drawn at a time (a Python process)
+  std::string broker_site_, broker_websocket_, broker_daemon_;
+  std::vector<std::unique_ptr<EventCache>> caches_;  // one a robot, for the telemetry streams  // one surface drawn at a time (a Python process)
 };
 
 // Equal strings in a time that depends only on their lengths.

@@ -558,6 +558,17 @@ TEST(ClassroomApi, AStopIsAnsweredAndTheMotorsStoppedWithEveryStreamOpen) {
       }
     });
   }
+  // The pollers are joined however the test ends (an ASSERT's return would leave them running).
+  struct Joiner {
+    std::atomic<bool>& polling;
+    std::vector<std::thread>& threads;
+    ~Joiner() {
+      polling = false;
+      for (auto& t : threads) {
+        if (t.joinable()) t.join();
+      }
+    }
+  } joiner{polling, pollers};
   ASSERT_TRUE(c.eventually([&] { return polls > 20; }));
   std::string body;
   EXPECT_EQ(c.post("/api/robots/r1/stop", "", &body), 200);
@@ -566,7 +577,7 @@ TEST(ClassroomApi, AStopIsAnsweredAndTheMotorsStoppedWithEveryStreamOpen) {
   EXPECT_EQ(answer["motors_stopped"], true) << body;
   polling = false;
   for (auto& t : pollers) t.join();
-  // The streams saw the stop.
+  // The streams saw the stop (the state in their samples).
   EXPECT_NE(streams.front()->read_until("\"state\":\"stopped\"").find("\"state\":\"stopped\""), std::string::npos);
 }
 
