@@ -10,17 +10,18 @@ Usage: plot_compare.py --out OUT.png --table compare.csv NAME=RUN.csv NAME=RUN.c
 import argparse
 import csv
 import math
+import os
+import sys
 
 import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from plot_run import number, waypoints  # noqa: E402  (installed beside it)
+
 COLOURS = ["tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown", "tab:pink", "tab:olive"]
-
-
-def number(s):
-    return float(s) if s not in ("", None) else math.nan
 
 
 def read(path):
@@ -69,11 +70,7 @@ def main():
         ax1 = fig.add_subplot(grid[0:2, 0])
         ax2 = fig.add_subplot(grid[0:2, 1])
         col0 = runs[0][1]
-        wps = []
-        for x, y in zip(col0["target_x_m"], col0["target_y_m"]):
-            if not math.isnan(x) and (not wps or wps[-1] != (x, y)):
-                wps.append((x, y))
-        ref = [(100 * col0["x_m"][0], 100 * col0["y_m"][0])] + [(100 * x, 100 * y) for x, y in wps]
+        ref = [(100 * col0["x_m"][0], 100 * col0["y_m"][0])] + [(100 * x, 100 * y) for x, y in waypoints(col0)]
         ax1.plot([p[0] for p in ref], [p[1] for p in ref], "k--", lw=1, label="reference")
         ax1.plot([p[0] for p in ref[1:]], [p[1] for p in ref[1:]], "ks", label="waypoints")
         for i, (name, col) in enumerate(runs):

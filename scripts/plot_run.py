@@ -21,6 +21,15 @@ def number(s):
     return float(s) if s not in ("", None) else math.nan
 
 
+def waypoints(col):
+    """The waypoints a path run aimed at, in order (metres), from its target columns."""
+    wps = []
+    for x, y in zip(col["target_x_m"], col["target_y_m"]):
+        if not math.isnan(x) and (not wps or wps[-1] != (x, y)):
+            wps.append((x, y))
+    return wps
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("csv")
@@ -48,11 +57,7 @@ def main():
         fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 5))
         xs = [100 * v for v in col["x_m"]]
         ys = [100 * v for v in col["y_m"]]
-        wps = []
-        for x, y in zip(col["target_x_m"], col["target_y_m"]):
-            if not math.isnan(x) and (not wps or wps[-1] != (x, y)):
-                wps.append((x, y))
-        ref = [(xs[0], ys[0])] + [(100 * x, 100 * y) for x, y in wps]
+        ref = [(xs[0], ys[0])] + [(100 * x, 100 * y) for x, y in waypoints(col)]
         ax1.plot([p[0] for p in ref], [p[1] for p in ref], "k--", lw=1, label="reference")
         ax1.plot([p[0] for p in ref[1:]], [p[1] for p in ref[1:]], "ks", label="waypoints")
         ax1.plot(xs, ys, color="tab:blue", label="robot (odometry)")

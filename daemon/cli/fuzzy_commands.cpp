@@ -63,6 +63,13 @@ int write_surface(const SurfaceOptions& o, const std::string& what, Point point,
   return 0;
 }
 
+// 2 with its line when the grid's size is out of range, else 0.
+int bad_grid(const SurfaceOptions& o, std::FILE* err) {
+  if (o.points >= 2 && o.points <= 2001) return 0;
+  fmt::print(err, "nxtloop surface: --points must be 2 to 2001\n");
+  return 2;
+}
+
 }  // namespace
 
 int run_fuzzy(const control::FuzzyPdParams& params, control::FuzzyPdMethod method, std::istream& in,
@@ -93,10 +100,7 @@ int run_surface(const control::FuzzyPdParams& params, control::FuzzyPdMethod met
     fmt::print(err, "nxtloop surface: {}\n", why);
     return 2;
   }
-  if (o.points < 2 || o.points > 2001) {
-    fmt::print(err, "nxtloop surface: --points must be 2 to 2001\n");
-    return 2;
-  }
+  if (const int bad = bad_grid(o, err)) return bad;
   if (params.Ge == 0 || params.Gr == 0) {
     fmt::print(err, "nxtloop surface: Ge and Gr must not be 0 (the grid is in raw e and r)\n");
     return 2;
@@ -119,10 +123,7 @@ int run_controller_surface(const ControllerChoice& c, const control::FuzzyPdPara
     fmt::print(err, "nxtloop surface: {}\n", why);
     return 2;
   }
-  if (o.points < 2 || o.points > 2001) {
-    fmt::print(err, "nxtloop surface: --points must be 2 to 2001\n");
-    return 2;
-  }
+  if (const int bad = bad_grid(o, err)) return bad;
   std::unique_ptr<control::Controller> ctl;
   double e_min = -180, e_max = 180, r_max = o.span * params.L / std::abs(params.Gr), r_min = -r_max;
   if (c.kind == ControllerKind::Pid) {

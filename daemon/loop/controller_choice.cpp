@@ -130,6 +130,14 @@ Result<ControllerChoice, std::string> controller_from_text(const std::string& na
 }
 
 Result<ControllerChoice, std::string> choose_controller(std::string_view spec, std::string_view pid_gains) {
+  if (pid_gains.empty()) return choose_controller(spec, std::nullopt);
+  if (spec != "pid") return std::string{"--pid goes with --controller pid"};
+  auto g = parse_pid_gains(pid_gains);
+  if (!g) return g.error();
+  return choose_controller(spec, *g);
+}
+
+Result<ControllerChoice, std::string> choose_controller(std::string_view spec, std::optional<std::array<double, 3>> pid) {
   ControllerChoice c;
   c.spec = std::string{spec};
   if (spec == "fuzzy-pd") {
@@ -147,11 +155,12 @@ Result<ControllerChoice, std::string> choose_controller(std::string_view spec, s
   } else {
     return fmt::format("--controller \"{}\": {}", spec, kExpected);
   }
-  if (!pid_gains.empty()) {
+  if (pid) {
     if (c.kind != ControllerKind::Pid) return std::string{"--pid goes with --controller pid"};
-    auto g = parse_pid_gains(pid_gains);
-    if (!g) return g.error();
-    c.pid = *g;
+    if (!std::isfinite((*pid)[0]) || !std::isfinite((*pid)[1]) || !std::isfinite((*pid)[2])) {
+      return std::string{"--pid: expected KP,KI,KD, three finite numbers"};
+    }
+    c.pid = pid;
   }
   return c;
 }

@@ -41,6 +41,8 @@ std::string describe(const ControllerChoice& c);
 // `spec` as the option gives it; `pid_gains` ("KP,KI,KD", or empty) only with pid. The
 // error is one line: "FILE:LINE: what is wrong: what is expected" for a file.
 Result<ControllerChoice, std::string> choose_controller(std::string_view spec, std::string_view pid_gains = {});
+// The same with the PID's gains as numbers (the configuration's pid = [...], the API's).
+Result<ControllerChoice, std::string> choose_controller(std::string_view spec, std::optional<std::array<double, 3>> pid);
 
 // "KP,KI,KD": three finite numbers.
 Result<std::array<double, 3>, std::string> parse_pid_gains(std::string_view text);

@@ -318,20 +318,7 @@ Result<void> Experiment::orientation_cycle(TelemetryRow& row) {
   row.t_s = seconds(clock_.now());
   if (!read) return read.error();
   row.fresh = read->fresh ? 1 : 0;
-  control::OrientationOutput o;
-  if (config_.law == ControlLaw::Paper) {
-    o = orientation_.step(heading_deg_);
-  } else {
-    o = orientation_.step(control::HeadingSample{heading_deg_, seconds(heading_at_)},
-                          seconds(clock_.now()) + probe_.one_way_s);
-  }
-  row.heading_deg = heading_deg_;
-  row.target_deg = orientation_.target();
-  row.error_deg = o.error_deg;
-  row.rate = o.rate;
-  row.u = o.u;
-  row.error_in_deg = o.predicted_error_deg;
-  row.u_ctl = o.u_ctl;
+  const auto o = orientation_law(seconds(clock_.now()) + probe_.one_way_s, row);
   row.power_a = std::lround(o.power_left);
   row.power_b = std::lround(o.power_right);
   return send_held(client_, [&]() -> Result<void> {
@@ -390,6 +377,23 @@ void Experiment::fuse_compass() {
   odometry_.set_theta(config_.heading_source == HeadingSource::Compass
                           ? theta_compass
                           : fusion_.update(odometry_.pose().theta_rad, theta_compass));
+}
+
+control::OrientationOutput Experiment::orientation_law(double effect_s, TelemetryRow& row) {
+  control::OrientationOutput o;
+  if (config_.law == ControlLaw::Paper) {
+    o = orientation_.step(heading_deg_);
+  } else {
+    o = orientation_.step(control::HeadingSample{heading_deg_, seconds(heading_at_)}, effect_s);
+  }
+  row.heading_deg = heading_deg_;
+  row.target_deg = orientation_.target();
+  row.error_deg = o.error_deg;
+  row.rate = o.rate;
+  row.u = o.u;
+  row.error_in_deg = o.predicted_error_deg;
+  row.u_ctl = o.u_ctl;
+  return o;
 }
 
 std::pair<double, double> Experiment::path_law(TelemetryRow& row) {
@@ -626,19 +630,7 @@ Result<void> Experiment::helper_cycle(TelemetryRow& row) {
   const double effect_s = seconds(clock_.now()) + (min_one_way_ms_ + 0.5 * period_ms) / 1000.0;
   double left = 0, right = 0;
   if (config_.kind == ExperimentKind::Orientation) {
-    control::OrientationOutput o;
-    if (config_.law == ControlLaw::Paper) {
-      o = orientation_.step(heading_deg_);
-    } else {
-      o = orientation_.step(control::HeadingSample{heading_deg_, seconds(heading_at_)}, effect_s);
-    }
-    row.heading_deg = heading_deg_;
-    row.target_deg = orientation_.target();
-    row.error_deg = o.error_deg;
-    row.rate = o.rate;
-    row.u = o.u;
-    row.error_in_deg = o.predicted_error_deg;
-    row.u_ctl = o.u_ctl;
+    const auto o = orientation_law(effect_s, row);
     row.tacho_a = sample.left_count;
     row.tacho_b = sample.right_count;
     left = o.power_left, right = o.power_right;

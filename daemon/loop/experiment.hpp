@@ -162,6 +162,9 @@ class Experiment {
   Result<void> orientation_cycle(TelemetryRow& row);
   Result<void> path_cycle(TelemetryRow& row);
   Result<void> drive(double left, double right);
+  // The orientation law on the newest heading, its command taking effect at effect_s (the
+  // loop's clock; the paper's law ignores it): fills the row's law columns.
+  control::OrientationOutput orientation_law(double effect_s, TelemetryRow& row);
   // The path law on the odometry's pose: fills the row, answers the left and right powers.
   std::pair<double, double> path_law(TelemetryRow& row);
   // A fresh compass reading into the odometry's heading (compass, or fused).

@@ -7,6 +7,7 @@
 
 #include <toml++/toml.h>
 
+#include <array>
 #include <cmath>
 #include <fstream>
 #include <optional>
@@ -363,7 +364,7 @@ Result<ClassroomConfig, std::string> parse_classroom_config(const std::string& t
       // path relative to this configuration's folder.
       std::string controller = "fuzzy-pd";
       c.string(t, "controller", controller);
-      std::string pid_gains;
+      std::optional<std::array<double, 3>> pid_gains;
       if (const toml::node* g = t.get("pid"); g != nullptr && !c.failed()) {
         const auto* arr = g->as_array();
         if (arr == nullptr || arr->size() != 3 || !Checker::finite((*arr)[0]) || !Checker::finite((*arr)[1]) ||
@@ -372,8 +373,8 @@ Result<ClassroomConfig, std::string> parse_classroom_config(const std::string& t
         } else if (controller != "pid") {
           c.fail(*g, "pid goes with controller = \"pid\"");
         } else {
-          pid_gains = fmt::format("{:.17g},{:.17g},{:.17g}", *Checker::finite((*arr)[0]), *Checker::finite((*arr)[1]),
-                                  *Checker::finite((*arr)[2]));
+          pid_gains = std::array<double, 3>{*Checker::finite((*arr)[0]), *Checker::finite((*arr)[1]),
+                                            *Checker::finite((*arr)[2])};
         }
       }
       if (!c.failed()) {

@@ -4,6 +4,7 @@
 #include <fmt/format.h>
 
 #include <Eigen/Core>
+#include <array>
 #include <cctype>
 #include <cmath>
 #include <optional>
@@ -75,13 +76,13 @@ CommandAnswer controller(ClassroomRobot& r, const json& body) {
   if (kind == "fuzzy-pd") {
     choice = choose_controller("fuzzy-pd");
   } else if (kind == "pid") {
-    std::string pid;
+    std::optional<std::array<double, 3>> pid;
     if (body.contains("pid")) {
       const auto& g = body["pid"];
       if (!g.is_array() || g.size() != 3 || !g[0].is_number() || !g[1].is_number() || !g[2].is_number()) {
         return bad("\"pid\" is [KP, KI, KD], three numbers");
       }
-      pid = fmt::format("{:.17g},{:.17g},{:.17g}", g[0].get<double>(), g[1].get<double>(), g[2].get<double>());
+      pid = std::array<double, 3>{g[0].get<double>(), g[1].get<double>(), g[2].get<double>()};
     }
     choice = choose_controller("pid", pid);
   } else if (kind == "fll" || kind == "fis") {
