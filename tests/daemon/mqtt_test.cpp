@@ -267,10 +267,16 @@ TEST(Mqtt, TheExampleAclLetsAStudentCommandOnlyTheirRobot) {
     const std::string cmd = "/usr/bin/mosquitto_passwd -b " + passwd.string() + " " + user + " " + password;
     ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
   }
+  // A copy of the example beside the passwords: mosquitto started as root reads its files as
+  // the user mosquitto, which may not enter the checkout's folders (a mktemp -d clone).
+  const auto acl = dir / "nxtloop.acl";
+  std::filesystem::copy_file(NXTLOOP_EXAMPLES_DIR "/mosquitto/nxtloop.acl", acl,
+                             std::filesystem::copy_options::overwrite_existing);
+  std::filesystem::permissions(dir, std::filesystem::perms::owner_all | std::filesystem::perms::group_read |
+                                        std::filesystem::perms::group_exec | std::filesystem::perms::others_read |
+                                        std::filesystem::perms::others_exec);
   const int port = free_port();
-  Broker broker{dir, port, 0,
-                "allow_anonymous false\npassword_file " + passwd.string() + "\nacl_file " NXTLOOP_EXAMPLES_DIR
-                "/mosquitto/nxtloop.acl\n"};
+  Broker broker{dir, port, 0, "allow_anonymous false\npassword_file " + passwd.string() + "\nacl_file " + acl.string() + "\n"};
   Daemon d{dir, "pc2", port, "classroom",
            "[[robot]]\nname = \"r3\"\nexperiment = \"idle\"\n[[robot]]\nname = \"r4\"\nexperiment = \"idle\"\n", 0,
            "username = \"daemon-pc2\"\npassword = \"d2pw\"\n"};
