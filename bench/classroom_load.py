@@ -16,7 +16,7 @@ deadline and for its reply), for the same time: its lateness histogram in the sa
 buckets, and its CPU.
 
 Usage: bench/classroom_load.py BUILD_DIR [--robots 8 32 64] [--rate 20] [--seconds 60]
-                               [--poll-ms 100] [--no-floor]
+                               [--poll-ms 100] [--no-floor] [--robot-loop fibers threads]
 """
 import argparse
 import json
@@ -61,11 +61,11 @@ def fmt_hist(per):
     return ", ".join(f"{n} ms {int(c)}" for n, c in zip(names, per))
 
 
-def run(build, robots, rate, seconds, poll_ms, floor):
+def run(build, robots, rate, seconds, poll_ms, floor, robot_loop):
     with tempfile.TemporaryDirectory() as tmp:
         cfg = os.path.join(tmp, "load.toml")
         with open(cfg, "w") as f:
-            f.write(f'[server]\nlisten = "127.0.0.1:0"\nlog_dir = "{tmp}/runs"\n')
+            f.write(f'[server]\nlisten = "127.0.0.1:0"\nlog_dir = "{tmp}/runs"\nrobot_loop = "{robot_loop}"\n')
             for i in range(robots):
                 f.write(f'[[robot]]\nname = "r{i}"\nexperiment = "orientation"\ntarget_deg = {(37 * i) % 360}\n'
                         f"rate_hz = {rate}\nseed = {i + 1}\n")
@@ -93,7 +93,7 @@ def run(build, robots, rate, seconds, poll_ms, floor):
             late = k1["late"] - k0["late"]
             hist = [b - a for a, b in zip(k0["hist"], k1["hist"])]
             n = max(cycles, 1)
-            print(f"robots {robots:3d} at {rate:g} Hz, {elapsed:.0f} s, {polls} API polls: CPU {100 * cpu / elapsed:.1f} % "
+            print(f"robots {robots:3d} at {rate:g} Hz ({robot_loop}), {elapsed:.0f} s, {polls} API polls: CPU {100 * cpu / elapsed:.1f} % "
                   f"of a core, {1e6 * cpu / n:.1f} us a robot cycle; switches {(s1[0] - s0[0]) / n:.2f} voluntary, "
                   f"{(s1[1] - s0[1]) / n:.2f} involuntary a cycle; RSS {m0:.1f} MB -> {m1:.1f} MB "
                   f"({1024 * m1 / robots:.0f} KB a robot)", flush=True)
@@ -118,11 +118,15 @@ def main():
     ap.add_argument("--seconds", type=float, default=60)
     ap.add_argument("--poll-ms", type=float, default=100, help="GET /api/robots every this many ms (0: never)")
     ap.add_argument("--no-floor", action="store_true", help="skip the bare timer run")
+    ap.add_argument("--robot-loop", nargs="+", default=["fibers"], choices=["fibers", "threads"],
+                    help="[server] robot_loop: each in turn, for each number of robots")
     a = ap.parse_args()
     print(f"date {time.strftime('%Y-%m-%d %H:%M')}, {os.cpu_count()} cores; bench/classroom_load.py {a.build} "
-          f"--robots {' '.join(map(str, a.robots))} --rate {a.rate:g} --seconds {a.seconds:g} --poll-ms {a.poll_ms:g}")
+          f"--robots {' '.join(map(str, a.robots))} --rate {a.rate:g} --seconds {a.seconds:g} --poll-ms {a.poll_ms:g} "
+          f"--robot-loop {' '.join(a.robot_loop)}")
     for n in a.robots:
-        run(a.build, n, a.rate, a.seconds, a.poll_ms, not a.no_floor)
+        for i, mode in enumerate(a.robot_loop):
+            run(a.build, n, a.rate, a.seconds, a.poll_ms, not a.no_floor and i == len(a.robot_loop) - 1, mode)
 
 
 if __name__ == "__main__":

@@ -9,6 +9,7 @@
 add_library(nxtloop_daemon STATIC
   loop/brick_connection.cpp
   loop/controller_choice.cpp
+  loop/deadline_grid.cpp
   loop/experiment.cpp
   loop/run_loop.cpp
   loop/telemetry.cpp

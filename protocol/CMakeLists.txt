@@ -6,6 +6,7 @@ add_library(nxtloop_protocol STATIC
   clock.cpp
   codec.cpp
   error.cpp
+  fiber_loop.cpp
   framing.cpp
   helper_client.cpp
   helper_contract.cpp
@@ -21,9 +22,11 @@ add_library(nxtloop_protocol STATIC
   tcp_link.cpp
   usb_link.cpp
 )
+# Boost.Context (libboost-context-dev) switches the fiber loop's stacks (fiber_loop.hpp).
+find_package(Boost 1.74 REQUIRED COMPONENTS context)
 target_link_libraries(nxtloop_protocol
   PUBLIC fmt::fmt spdlog::spdlog
-  PRIVATE nxtloop_warnings PkgConfig::LIBUSB PkgConfig::BLUEZ)
+  PRIVATE nxtloop_warnings PkgConfig::LIBUSB PkgConfig::BLUEZ Boost::context)
 target_include_directories(nxtloop_protocol PUBLIC ${PROJECT_SOURCE_DIR})
 
 # The brick helper: an NXC program compiled with nbc into the build tree (never committed),

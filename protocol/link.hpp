@@ -40,6 +40,12 @@ class Link {
   // answers.
   virtual bool carries_program_frames() const { return false; }
 
+  // Whether every wait of this link goes through the clock it was given or poll_one
+  // (protocol/fiber_loop.hpp), so that it can run on a fiber of a FiberLoop: the stream links
+  // (tty, rfcomm, tcp) and the emulated brick's link do; USB (libusb's synchronous
+  // transfers block the thread) does not.
+  virtual bool waits_cooperatively() const { return false; }
+
   // Telegrams sent between hold() and release() may leave in one system call: a stream link
   // gathers their frames and release() writes them together. A link that carries one
   // telegram a transfer (USB) sends each at once and ignores both.

@@ -7,6 +7,8 @@
 #include <netinet/in.h>
 #include <poll.h>
 
+#include "protocol/fiber_loop.hpp"
+
 #include <fmt/format.h>
 
 #include <cerrno>
@@ -27,7 +29,7 @@ Result<void> connect_with_timeout(const UniqueFd& fd, const sockaddr* address, s
   pollfd p{fd.get(), POLLOUT, 0};
   int ready = 0;
   do {
-    ready = ::poll(&p, 1, static_cast<int>(timeout.count()));
+    ready = poll_one(p, static_cast<int>(timeout.count()));
   } while (ready < 0 && errno == EINTR);
   if (ready == 0) return make_error(Errc::Timeout, "the connection was not accepted in time");
   int err = 0;

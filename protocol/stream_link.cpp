@@ -3,6 +3,8 @@
 
 #include <fcntl.h>
 #include <poll.h>
+
+#include "protocol/fiber_loop.hpp"
 #include <sys/socket.h>
 #include <sys/stat.h>
 
@@ -85,7 +87,7 @@ Result<void> StreamLink::write_all(std::span<const std::uint8_t> bytes, Millisec
     }
     pollfd p{fd_.get(), POLLOUT, 0};
     ++calls_.polls;
-    const int ready = ::poll(&p, 1, remaining_ms(deadline));
+    const int ready = poll_one(p, remaining_ms(deadline));
     if (ready == 0) {
       if (sent > 0) out_of_step_ = true;
       return make_error(Errc::Timeout, "the link did not take the telegram in time");
@@ -117,7 +119,7 @@ Result<std::size_t> StreamLink::receive(std::span<std::uint8_t> out, Millisecond
       pollfd first{fd_.get(), POLLIN, 0};
       const int wait = remaining_ms(deadline);
       ++calls_.polls;
-      const int ready = ::poll(&first, 1, wait);
+      const int ready = poll_one(first, wait);
       if (ready == 0) return make_error(Errc::Timeout, "no reply in time");
       if (ready < 0 && errno != EINTR) return sys_error(Errc::IoError, errno, "poll");
     }
@@ -132,7 +134,7 @@ Result<std::size_t> StreamLink::receive(std::span<std::uint8_t> out, Millisecond
       // A socket reads 0 only at its end. A terminal reads 0 when hung up (and, in some
       // modes, when nothing waits): ask poll which.
       pollfd hup{fd_.get(), POLLIN, 0};
-      if (is_socket_ || (::poll(&hup, 1, 0) > 0 && (hup.revents & POLLHUP))) {
+      if (is_socket_ || (poll_one(hup, 0) > 0 && (hup.revents & POLLHUP))) {
         return make_error(Errc::Disconnected, "the peer closed the link");
       }
     }
@@ -144,7 +146,7 @@ Result<std::size_t> StreamLink::receive(std::span<std::uint8_t> out, Millisecond
     pollfd p{fd_.get(), POLLIN, 0};
     const int wait = remaining_ms(deadline);
     if (wait > 0) ++calls_.polls;
-    const int ready = wait == 0 ? 0 : ::poll(&p, 1, wait);
+    const int ready = wait == 0 ? 0 : poll_one(p, wait);
     if (ready == 0) {
       return make_error(Errc::Timeout, in_.buffered() > 0 ? "only part of a reply arrived in time"
                                                           : "no reply in time");

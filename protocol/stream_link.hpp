@@ -23,6 +23,7 @@ class StreamLink final : public Link {
   Result<std::size_t> receive(std::span<std::uint8_t> out, Milliseconds timeout) override;
   const std::string& name() const override { return name_; }
   bool carries_program_frames() const override { return true; }
+  bool waits_cooperatively() const override { return true; }
   void hold() override { held_ = true; }
   Result<void> release(Milliseconds timeout) override;
   // System calls made, for the benchmarks: writes (and sends), reads, polls.

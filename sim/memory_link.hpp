@@ -35,6 +35,8 @@ class MemoryLink final : public protocol::Link {
   Result<std::size_t> receive(std::span<std::uint8_t> out, protocol::Milliseconds timeout) override;
   const std::string& name() const override { return name_; }
   bool carries_program_frames() const override { return carries_frames_; }
+  // Every wait is a sleep on the clock it was given.
+  bool waits_cooperatively() const override { return true; }
 
  private:
   struct Pending {

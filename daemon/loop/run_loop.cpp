@@ -29,7 +29,8 @@ HostCost process_cost_now() noexcept {
 }  // namespace
 
 RunReport run_experiment(Experiment& experiment, Clock& clock, TelemetryWriter& telemetry,
-                         const std::atomic<int>& stop_signal, const std::function<void(const Experiment&)>& on_ready) {
+                         const std::atomic<int>& stop_signal, const std::function<void(const Experiment&)>& on_ready,
+                         DeadlineGrid* grid) {
   RunReport report;
   try {
     if (auto s = experiment.set_up(); !s) {
@@ -50,7 +51,9 @@ RunReport run_experiment(Experiment& experiment, Clock& clock, TelemetryWriter& 
         const auto n = cfg.max_cycles > 0 ? cfg.max_cycles : slots_by_time;
         report.lateness_ms.reserve(n > 0 ? n : 1 << 16);
       }
-      const auto start = clock.now();
+      // In a process of many robots, the deadlines go where others' fall (deadline_grid.hpp).
+      const GridPlace place{grid, clock.now(), period};
+      const auto start = place.start();
       experiment.set_time_origin(start);
       int consecutive_timeouts = 0;
       std::uint64_t slot = 0;  // the deadline's index: start + slot * period

@@ -16,6 +16,7 @@
 #include <string>
 #include <vector>
 
+#include "daemon/loop/deadline_grid.hpp"
 #include "daemon/loop/experiment.hpp"
 #include "daemon/loop/telemetry.hpp"
 #include "protocol/clock.hpp"
@@ -87,8 +88,10 @@ constexpr bool is_lost_reply(protocol::Errc e) noexcept {
 // `stop_signal` becomes non-zero; then stops the motors.
 // `on_ready`, if given, is called once the set-up has succeeded, before the first cycle
 // (to print the rate chosen and any warning).
+// `grid`, if given, places the deadlines where other loops of the same period fall
+// (deadline_grid.hpp: the classroom service); otherwise the first deadline is the start.
 RunReport run_experiment(Experiment& experiment, protocol::Clock& clock, TelemetryWriter& telemetry,
                          const std::atomic<int>& stop_signal,
-                         const std::function<void(const Experiment&)>& on_ready = {});
+                         const std::function<void(const Experiment&)>& on_ready = {}, DeadlineGrid* grid = nullptr);
 
 }  // namespace nxtloop::daemon

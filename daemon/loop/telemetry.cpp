@@ -57,7 +57,8 @@ bool TelemetryRing::try_pop(TelemetryRow& row) noexcept {
 
 Result<std::unique_ptr<TelemetryWriter>, std::string> TelemetryWriter::open(const std::string& csv_path,
                                                                              Progress progress, bool keep_rows,
-                                                                             WakePolicy wake_policy, CsvStatus on_csv) {
+                                                                             WakePolicy wake_policy, CsvStatus on_csv,
+                                                                             TelemetryDrain* drain) {
   std::unique_ptr<TelemetryWriter> w{new TelemetryWriter};
   w->keep_rows_ = keep_rows;
   w->csv_path_ = csv_path;
@@ -71,7 +72,12 @@ Result<std::unique_ptr<TelemetryWriter>, std::string> TelemetryWriter::open(cons
   w->progress_ = std::move(progress);
   w->wake_policy_ = std::move(wake_policy);
   if (keep_rows) w->rows_.reserve(1 << 16);
-  w->thread_ = std::thread{[p = w.get()] { p->run(); }};
+  w->drain_ = drain;
+  if (drain) {
+    drain->add(w.get());
+  } else {
+    w->thread_ = std::thread{[p = w.get()] { p->run(); }};
+  }
   return w;
 }
 
@@ -157,8 +163,8 @@ TelemetryWriter::~TelemetryWriter() { finish(); }
 namespace {
 // The futex calls themselves (Linux): std::atomic::wait spins with sched_yield before it
 // sleeps, and notify_one cannot tell whether anyone sleeps; these do neither.
-void futex_wait(std::atomic<std::uint32_t>& word, std::uint32_t expected) noexcept {
-  ::syscall(SYS_futex, reinterpret_cast<std::uint32_t*>(&word), FUTEX_WAIT_PRIVATE, expected, nullptr, nullptr, 0);
+void futex_wait(std::atomic<std::uint32_t>& word, std::uint32_t expected, const timespec* timeout = nullptr) noexcept {
+  ::syscall(SYS_futex, reinterpret_cast<std::uint32_t*>(&word), FUTEX_WAIT_PRIVATE, expected, timeout, nullptr, 0);
 }
 void futex_wake(std::atomic<std::uint32_t>& word) noexcept {
   ::syscall(SYS_futex, reinterpret_cast<std::uint32_t*>(&word), FUTEX_WAKE_PRIVATE, 1, nullptr, nullptr, 0);
@@ -174,6 +180,15 @@ void TelemetryWriter::wake_writer() noexcept {
 }
 
 void TelemetryWriter::push(const TelemetryRow& row) noexcept {
+  if (drain_) {
+    while (!ring_.try_push(row)) {
+      drain_->wake();
+      std::this_thread::yield();
+    }
+    // Half a ring behind (a drain held up by a slow disk): asked again every 64 rows.
+    if (ring_.size() >= TelemetryRing::kCapacity / 2 && ++unannounced_ % kWakeRows == 0) drain_->wake();
+    return;
+  }
   while (!ring_.try_push(row)) {
     wake_writer();  // a full ring: the writer must be running
     std::this_thread::yield();
@@ -201,11 +216,22 @@ void TelemetryWriter::run() {
   // of robots in one service), the cycles go first. Raising one's own nice value needs no
   // privilege; it is this thread's only (Linux: a thread's nice value is its own).
   ::setpriority(PRIO_PROCESS, static_cast<id_t>(::gettid()), 10);
-  TelemetryRow row;
   for (;;) {
     // Read the word before draining: a wake-up that comes while draining is not lost.
     const auto seen = wake_.load(std::memory_order_acquire);
     const bool last = done_.load(std::memory_order_acquire);
+    drain_batch(last);
+    if (last) break;
+    // Sleep until the cycle or finish() bumps the word (a spurious return just loops).
+    sleeping_.store(true, std::memory_order_seq_cst);
+    if (wake_.load(std::memory_order_seq_cst) == seen) futex_wait(wake_, seen);
+    sleeping_.store(false, std::memory_order_relaxed);
+  }
+}
+
+bool TelemetryWriter::drain_batch(bool last) {
+  TelemetryRow row;
+  {
     bool any = false;
     while (ring_.try_pop(row)) {
       any = true;
@@ -224,11 +250,7 @@ void TelemetryWriter::run() {
     if (any || last) flush_csv(last);
     if (any) wakeups_.fetch_add(1, std::memory_order_relaxed);
     if (any && wake_policy_) set_wake_interval(wake_policy_());
-    if (last) break;
-    // Sleep until the cycle or finish() bumps the word (a spurious return just loops).
-    sleeping_.store(true, std::memory_order_seq_cst);
-    if (wake_.load(std::memory_order_seq_cst) == seen) futex_wait(wake_, seen);
-    sleeping_.store(false, std::memory_order_relaxed);
+    return any;
   }
 }
 
@@ -236,9 +258,15 @@ const std::vector<TelemetryRow>& TelemetryWriter::finish() {
   if (!finished_) {
     finished_ = true;
     done_.store(true, std::memory_order_release);
-    wake_.fetch_add(1, std::memory_order_seq_cst);
-    futex_wake(wake_);
-    if (thread_.joinable()) thread_.join();
+    if (drain_) {
+      // Off the drain (after its pass, if one is on), then the rest here.
+      drain_->remove(this);
+      drain_batch(true);
+    } else {
+      wake_.fetch_add(1, std::memory_order_seq_cst);
+      futex_wake(wake_);
+      if (thread_.joinable()) thread_.join();
+    }
     if (fd_ >= 0) {
       // Where a delayed write fails (a full disk found at writeback, EIO), it is said here.
       // (EINVAL, EROFS: a file that cannot be synced, a pipe or a device; nothing lost.)
@@ -257,6 +285,62 @@ const std::vector<TelemetryRow>& TelemetryWriter::finish() {
   return rows_;
 }
 
+TelemetryDrain::TelemetryDrain() {
+  thread_ = std::thread{[this] { run(); }};
+}
+
+TelemetryDrain::~TelemetryDrain() {
+  {
+    std::lock_guard lock{mutex_};
+    stop_ = true;
+  }
+  wake();
+  if (thread_.joinable()) thread_.join();
+}
+
+void TelemetryDrain::add(TelemetryWriter* w) {
+  {
+    std::lock_guard lock{mutex_};
+    writers_.push_back(w);
+  }
+  wake();  // its interval may be shorter than the one the drain sleeps now
+}
+
+void TelemetryDrain::remove(TelemetryWriter* w) {
+  std::lock_guard lock{mutex_};
+  writers_.erase(std::remove(writers_.begin(), writers_.end(), w), writers_.end());
+}
+
+void TelemetryDrain::wake() noexcept {
+  word_.fetch_add(1, std::memory_order_seq_cst);
+  futex_wake(word_);
+}
+
+void TelemetryDrain::run() {
+  ::setpriority(PRIO_PROCESS, static_cast<id_t>(::gettid()), 10);  // background work, as a writer's
+  for (;;) {
+    const auto seen = word_.load(std::memory_order_acquire);
+    double interval = 0;
+    {
+      std::lock_guard lock{mutex_};
+      if (stop_) return;
+      for (auto* w : writers_) {
+        w->drain_batch(false);
+        const double i = w->wake_interval();
+        if (interval == 0 || i < interval) interval = i;
+      }
+    }
+    // No writer: asleep until one comes. Otherwise the shortest interval, or a wake().
+    if (interval <= 0) {
+      futex_wait(word_, seen);
+    } else {
+      const auto ns = static_cast<long long>(interval * 1e9);
+      const timespec ts{static_cast<time_t>(ns / 1'000'000'000), static_cast<long>(ns % 1'000'000'000)};
+      futex_wait(word_, seen, &ts);
+    }
+    wakeups_.fetch_add(1, std::memory_order_relaxed);
+  }
+}
 
 Result<std::size_t, std::string> repair_torn_tail(const std::string& csv_path) {
   const int fd = ::open(csv_path.c_str(), O_RDWR | O_CLOEXEC);

@@ -22,6 +22,7 @@
 #include <functional>
 #include <limits>
 #include <memory>
+#include <mutex>
 #include <string>
 #include <thread>
 #include <type_traits>
@@ -92,6 +93,10 @@ class TelemetryRing {
   // False when full; the producer then waits (a row is never dropped).
   bool try_push(const TelemetryRow& row) noexcept;
   bool try_pop(TelemetryRow& row) noexcept;
+  // Rows in the ring (from the producer: at least this many).
+  std::size_t size() const noexcept {
+    return tail_.load(std::memory_order_relaxed) - head_.load(std::memory_order_acquire);
+  }
 
  private:
   struct Slot {
@@ -103,7 +108,10 @@ class TelemetryRing {
   alignas(64) std::atomic<std::size_t> tail_{0};  // next to push
 };
 
-// Consumes rows on its own thread: CSV (if a path is given), progress, and the kept rows.
+class TelemetryDrain;
+
+// Consumes rows on its own thread (or a TelemetryDrain's): CSV (if a path is given),
+// progress, and the kept rows.
 class TelemetryWriter {
  public:
   using Progress = std::function<void(const TelemetryRow&)>;
@@ -123,9 +131,12 @@ class TelemetryWriter {
   // thread each time the file stops or resumes. Without it, a file that cannot be opened
   // fails open() (nxtloop run: before any motor moves).
   using CsvStatus = std::function<void(bool ok, const std::string& message)>;
+  // drain, if given, consumes the rows on its thread (one for every robot of a service)
+  // instead of a thread of the writer's own.
   static Result<std::unique_ptr<TelemetryWriter>, std::string> open(const std::string& csv_path, Progress progress,
                                                                      bool keep_rows = true, WakePolicy wake_policy = {},
-                                                                     CsvStatus on_csv = {});
+                                                                     CsvStatus on_csv = {},
+                                                                     TelemetryDrain* drain = nullptr);
   static constexpr std::size_t kMaxPendingBytes = 4u << 20;  // about 20 000 rows
   struct CsvCounters {
     std::uint64_t rows_written = 0, rows_lost = 0, write_errors = 0;
@@ -143,6 +154,9 @@ class TelemetryWriter {
   // only when the writer does sleep. Each wake-up is two context switches, which on this
   // kind of machine cost more than the cycle's arithmetic: batching is what keeps the
   // writer's share of a cycle small.
+  //
+  // With a TelemetryDrain the cycle wakes nothing: the drain's thread takes every writer's
+  // rows in one wake-up (the cycle wakes it only when its ring is half full).
   void push(const TelemetryRow& row) noexcept;
   static constexpr std::uint32_t kWakeRows = 64;  // a sixteenth of the ring
   // The default: a progress line refreshed four times a second.
@@ -160,9 +174,13 @@ class TelemetryWriter {
   const std::vector<TelemetryRow>& finish();
 
  private:
+  friend class TelemetryDrain;
   TelemetryWriter() = default;
   void run();
+  // Takes the rows in the ring (CSV, progress, kept rows); answers whether there were any.
+  bool drain_batch(bool last);
   TelemetryRing ring_;
+  TelemetryDrain* drain_ = nullptr;
   // The CSV, written by the writer thread only.
   std::string open_csv();       // "" or what failed
   std::string write_pending();  // "" or what failed
@@ -195,6 +213,36 @@ class TelemetryWriter {
   void wake_writer() noexcept;
   std::thread thread_;
   bool finished_ = false;
+};
+
+// One thread that consumes the rows of many writers (the classroom service's robots): it
+// sleeps while no writer is open, and otherwise wakes at the shortest of their wake
+// intervals and takes every writer's rows in that one wake-up, so that N robots cost the
+// host one writer's wake-ups, not N. (A thread per writer, woken by its cycles, would wake
+// N times as often: on a machine where a wake-up costs tens of microseconds, most of what
+// an unwatched robot costs beyond its cycles; bench/README.md.)
+class TelemetryDrain {
+ public:
+  TelemetryDrain();
+  // Every writer on it must have finished.
+  ~TelemetryDrain();
+  TelemetryDrain(const TelemetryDrain&) = delete;
+  TelemetryDrain& operator=(const TelemetryDrain&) = delete;
+  // Wake-ups of the drain's thread so far (for the benchmarks).
+  std::uint64_t wakeups() const noexcept { return wakeups_.load(std::memory_order_relaxed); }
+
+ private:
+  friend class TelemetryWriter;
+  void add(TelemetryWriter* w);
+  void remove(TelemetryWriter* w);
+  void wake() noexcept;
+  void run();
+  std::mutex mutex_;  // held over a pass: a writer is never taken by two threads at once
+  std::vector<TelemetryWriter*> writers_;
+  bool stop_ = false;
+  std::atomic<std::uint32_t> word_{0};
+  std::atomic<std::uint64_t> wakeups_{0};
+  std::thread thread_;
 };
 
 // A CSV whose last line has no newline (a write cut short by SIGKILL or a power cut) is cut

@@ -161,8 +161,13 @@ Result<ClassroomConfig, std::string> parse_classroom_config(const std::string& t
     c.fail(*root.get("mqtt"), "mqtt must be a table: [mqtt]");
   }
   if (const auto* s = root["server"].as_table()) {
-    c.only(*s, {"listen", "token", "log_dir", "helper_file", "max_streams", "tls_cert_file", "tls_key_file"},
+    c.only(*s,
+           {"listen", "token", "log_dir", "helper_file", "max_streams", "tls_cert_file", "tls_key_file", "robot_loop"},
            "[server]");
+    c.string(*s, "robot_loop", cfg.server.robot_loop);
+    if (!c.failed() && cfg.server.robot_loop != "fibers" && cfg.server.robot_loop != "threads") {
+      c.fail(*s->get("robot_loop"), fmt::format("robot_loop is \"fibers\" or \"threads\", not '{}'", cfg.server.robot_loop));
+    }
     double max_streams = static_cast<double>(cfg.server.max_streams);
     c.number(*s, "max_streams", max_streams, 1, 4096);
     if (!c.failed() && max_streams != std::floor(max_streams)) {

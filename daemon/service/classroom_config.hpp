@@ -22,6 +22,10 @@ struct ServerSettings {
   std::string helper_file;  // the brick helper's .rxe; empty: the one built with nxtloop
   std::size_t max_streams = 256;  // open telemetry streams; the next gets 503
   std::string tls_cert_file, tls_key_file;  // HTTPS when both are given (PEM)
+  // How the robots' loops run: "fibers" (default: every robot whose link allows it on one
+  // fiber loop, its deadlines on a shared grid, one telemetry drain; classroom_robot.hpp) or
+  // "threads" (a thread and a telemetry writer thread per robot, as before issue 13).
+  std::string robot_loop = "fibers";
 };
 
 // The warning a daemon prints at start when its token would cross the network in clear (a

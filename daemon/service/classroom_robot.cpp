@@ -26,8 +26,8 @@ const char* to_string(RobotState s) {
   return "unknown";
 }
 
-ClassroomRobot::ClassroomRobot(RobotSettings settings, std::string log_dir)
-    : settings_(std::move(settings)), log_dir_(std::move(log_dir)) {
+ClassroomRobot::ClassroomRobot(RobotSettings settings, std::string log_dir, RobotRuntime* runtime)
+    : settings_(std::move(settings)), log_dir_(std::move(log_dir)), runtime_(runtime) {
   want_run_ = settings_.experiment != RobotExperiment::Idle;
   if (settings_.emu_fault_gap_s > 0 && settings_.brick == "emu") {
     constexpr double kCampaignHours = 24;
@@ -42,7 +42,7 @@ void ClassroomRobot::start_thread() {
   thread_ = std::thread{[this] { run(); }};
 }
 
-void ClassroomRobot::shut_down() {
+void ClassroomRobot::begin_shut_down() {
   {
     std::lock_guard lock{mutex_};
     shutting_down_ = true;
@@ -50,6 +50,10 @@ void ClassroomRobot::shut_down() {
   }
   stop_run_ = SIGTERM;
   changed_.notify_all();
+}
+
+void ClassroomRobot::shut_down() {
+  begin_shut_down();
   if (thread_.joinable()) thread_.join();
 }
 
@@ -243,7 +247,7 @@ void ClassroomRobot::run() {
         csv_error_ = ok ? std::string{} : message;
         last_error_ = ok ? "telemetry: " + message : "telemetry stopped: " + message;
         logging::get("daemon.robot")->warn("{}: {}", settings_.name, last_error_);
-      });
+      }, runtime_ ? &runtime_->drain : nullptr);
       if (!writer) {
         std::lock_guard lock{mutex_};
         state_ = RobotState::Faulted;
@@ -257,14 +261,25 @@ void ClassroomRobot::run() {
       config.keep_helper_on_signal = SIGUSR1;
       const auto run_began = std::chrono::steady_clock::now();
       Experiment experiment{client, clock, config};
-      const auto report = run_experiment(experiment, clock, **writer, stop_run_, [this](const Experiment& e) {
+      const auto on_ready = [this](const Experiment& e) {
         // The API shows the rate in use: with rate_hz = "auto", the one the probe chose.
         std::lock_guard lock{mutex_};
         settings_.config.rate_hz = e.config().rate_hz;
         mode_note_ = e.mode_note();
         battery_mv_ = e.battery_mv();
         if (!e.rate_warning().empty()) last_error_ = "warning: " + e.rate_warning();
-      });
+      };
+      // On the shared fiber loop when the link waits as a fiber can (this thread then sleeps
+      // until the run ends), here otherwise.
+      RunReport report;
+      const auto run = [&] {
+        report = run_experiment(experiment, clock, **writer, stop_run_, on_ready, runtime_ ? &runtime_->grid : nullptr);
+      };
+      if (runtime_ && connection->link().waits_cooperatively()) {
+        runtime_->loop.run(run);
+      } else {
+        run();
+      }
       // The run's end is published before the CSV is drained and synced (a slow disk must
       // not hold a stop's answer), and without the lock while the writer finishes (its
       // thread takes the lock for each row).

@@ -27,11 +27,26 @@
 #include <thread>
 
 #include "daemon/service/classroom_config.hpp"
+#include "daemon/loop/deadline_grid.hpp"
 #include "daemon/loop/run_loop.hpp"
 #include "daemon/loop/telemetry.hpp"
+#include "protocol/fiber_loop.hpp"
 #include "sim/fault_plan.hpp"
 
 namespace nxtloop::daemon {
+
+// What the robots of one service share (ServerSettings::robot_loop "fibers"): one fiber loop
+// that runs every robot's cycles whose link waits cooperatively (the emulated brick, the
+// stream links; not USB, whose robots keep a thread each), a grid that puts the deadlines
+// of robots of one rate together (daemon/loop/deadline_grid.hpp), and one telemetry drain
+// for all their writers. A robot's own thread then only opens its link and waits between
+// runs; during a run it sleeps on a futex. Made before the robots, destroyed after them.
+struct RobotRuntime {
+  RobotRuntime() : grid(protocol::SteadyClock{}.now()) {}
+  protocol::FiberLoop loop{"nxtloop-robots"};
+  DeadlineGrid grid;
+  TelemetryDrain drain;
+};
 
 enum class RobotState { Connecting, Ready, Running, Finished, Stopped, Faulted, Reconnecting };
 const char* to_string(RobotState s);
@@ -59,7 +74,9 @@ struct RobotMetrics {
 
 class ClassroomRobot {
  public:
-  ClassroomRobot(RobotSettings settings, std::string log_dir);
+  // runtime: shared with the other robots (outlives this one); nullptr: a thread and a
+  // writer thread of its own ("threads").
+  ClassroomRobot(RobotSettings settings, std::string log_dir, RobotRuntime* runtime = nullptr);
   ~ClassroomRobot();
   ClassroomRobot(const ClassroomRobot&) = delete;
   ClassroomRobot& operator=(const ClassroomRobot&) = delete;
@@ -67,6 +84,9 @@ class ClassroomRobot {
   void start_thread();
   // Stops the experiment (motors stopped) and the thread; returns when both are done.
   void shut_down();
+  // The first half of shut_down: asks, does not wait (a service asks every robot first,
+  // then waits for each: their runs end together, not one after another).
+  void begin_shut_down();
 
   // Requests from the API; each changes nothing when it fails.
   void start();
@@ -141,6 +161,7 @@ class ClassroomRobot {
 
   RobotSettings settings_;  // guarded by mutex_
   std::string log_dir_;
+  RobotRuntime* runtime_ = nullptr;
   RobotMetrics metrics_;
   mutable std::mutex mutex_;
   mutable std::condition_variable changed_;

@@ -64,8 +64,13 @@ int main(int argc, char** argv) {
 
   // Files a killed daemon left with a torn last row are mended before any new run.
   for (const auto& line : daemon::repair_torn_files(config->server.log_dir)) fmt::print(stderr, "nxtloopd: {}\n", line);
+  // Made after the signals are blocked (its threads inherit the mask), before the robots.
+  std::unique_ptr<daemon::RobotRuntime> runtime;
+  if (config->server.robot_loop == "fibers") runtime = std::make_unique<daemon::RobotRuntime>();
   std::vector<std::unique_ptr<daemon::ClassroomRobot>> robots;
-  for (const auto& r : config->robots) robots.push_back(std::make_unique<daemon::ClassroomRobot>(r, config->server.log_dir));
+  for (const auto& r : config->robots) {
+    robots.push_back(std::make_unique<daemon::ClassroomRobot>(r, config->server.log_dir, runtime.get()));
+  }
   daemon::HttpApi api{config->server, robots};
   const auto bound = api.bind(config->server.host, config->server.port);
   if (!bound) {
@@ -99,6 +104,7 @@ int main(int argc, char** argv) {
              v6 ? "[" : "", config->server.host, v6 ? "]" : "", port, robots.size());
   std::fflush(stdout);
   api.serve();
+  for (auto& r : robots) r->begin_shut_down();
   for (auto& r : robots) r->shut_down();  // motors stopped, CSVs flushed
   if (bridge) {
     std::this_thread::sleep_for(std::chrono::milliseconds{150});  // the robots' last states published

@@ -1,0 +1,73 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+// Where the loops of many robots in one process put their deadlines, so that they fall
+// together: a loop of period P joins one of kPhases phases of that period (offsets
+// 0, P/kPhases, 2P/kPhases, ... from one epoch), and its deadlines are that phase's. The
+// robots of a phase then start their cycles on one wake-up of the fiber loop
+// (protocol/fiber_loop.hpp), one after another, and their replies come back close enough
+// together to be taken on the next.
+//
+// A phase holds as many robots as run, one after another, in a twentieth of the period at
+// kRobotCycleCost each (half of what makes a cycle late, a tenth of the period: the last of
+// the phase starts that much after its deadline); the first phase with room is taken, and
+// when all are full the least loaded. At 20 Hz a phase holds 100 robots, at 100 Hz 20.
+#pragma once
+
+#include <array>
+#include <chrono>
+#include <cstdint>
+#include <map>
+#include <mutex>
+
+#include "protocol/clock.hpp"
+
+namespace nxtloop::daemon {
+
+class DeadlineGrid {
+ public:
+  using Clock = protocol::Clock;
+  static constexpr std::uint32_t kPhases = 16;
+  // What one robot's cycle costs the loop's thread, whole (bench/README.md "nxtloopd": 20 to
+  // 45 us a robot cycle measured on a 2-core VM): sizes the phases.
+  static constexpr Clock::duration kRobotCycleCost = std::chrono::microseconds{25};
+
+  explicit DeadlineGrid(Clock::time_point epoch) : epoch_(epoch) {}
+
+  struct Place {
+    Clock::duration period{};
+    std::uint32_t phase = 0;
+    bool joined = false;
+  };
+  // The first deadline at or after `now` of the phase taken for a loop of `period`; `place`
+  // is what leave() gives back.
+  Clock::time_point join(Clock::time_point now, Clock::duration period, Place& place);
+  void leave(Place& place);
+  // How many robots one phase of this period holds before the next phase is taken.
+  static std::uint32_t capacity(Clock::duration period) noexcept;
+  // Robots in each phase of this period now.
+  std::array<std::uint32_t, kPhases> occupancy(Clock::duration period) const;
+
+ private:
+  Clock::time_point epoch_;
+  mutable std::mutex mutex_;
+  std::map<Clock::duration::rep, std::array<std::uint32_t, kPhases>> phases_;
+};
+
+// Joins on construction, leaves on destruction (a run's whole life).
+class GridPlace {
+ public:
+  GridPlace(DeadlineGrid* grid, protocol::Clock::time_point now, protocol::Clock::duration period)
+      : grid_(grid), start_(grid ? grid->join(now, period, place_) : now) {}
+  ~GridPlace() {
+    if (grid_) grid_->leave(place_);
+  }
+  GridPlace(const GridPlace&) = delete;
+  GridPlace& operator=(const GridPlace&) = delete;
+  protocol::Clock::time_point start() const noexcept { return start_; }
+
+ private:
+  DeadlineGrid* grid_;
+  DeadlineGrid::Place place_;
+  protocol::Clock::time_point start_;
+};
+
+}  // namespace nxtloop::daemon

@@ -1,0 +1,72 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+// One thread that runs many robots' loops as fibers (stackful coroutines, Boost.Context):
+// where a thread per robot wakes the kernel's scheduler for every wait of every robot, the
+// fiber loop sleeps once (epoll_pwait2) until the earliest of all its fibers' waits is due
+// and then runs every fiber whose wait is over, one after another, with a switch in user
+// space (tens of nanoseconds, no system call) between them. Robots whose deadlines fall on
+// the same instant (daemon/loop/deadline_grid.hpp) then cost one wake-up between them.
+//
+// The code that runs on a fiber is the ordinary blocking code of the links and the loop:
+// it waits only through the two hooks below, which yield to the loop when called on one
+// of its fibers and block the thread as usual anywhere else.
+//
+//   SteadyClock::sleep_until -> fiber_sleep_until   (deadlines, the emulated link's replies)
+//   poll of one descriptor   -> poll_one            (stream links: tty, rfcomm, tcp)
+//
+// A link that waits any other way (libusb's synchronous transfers) must not run on a fiber:
+// Link::waits_cooperatively() says which do. Nothing here allocates per wait once the
+// loop's heap of timers has grown to the number of fibers.
+#pragma once
+
+#include <poll.h>
+
+#include <atomic>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+
+#include "protocol/clock.hpp"
+
+namespace nxtloop::protocol {
+
+class FiberLoop {
+ public:
+  // Starts the loop's thread (named `name` for top -H); `stack_bytes` is each fiber's stack
+  // (mapped with a guard page below it, committed only as it is touched).
+  explicit FiberLoop(std::string name = "nxtloop-fibers", std::size_t stack_bytes = 256 * 1024);
+  // Waits for every fiber to return, then ends the thread.
+  ~FiberLoop();
+  FiberLoop(const FiberLoop&) = delete;
+  FiberLoop& operator=(const FiberLoop&) = delete;
+
+  // Runs `task` on a new fiber of this loop and blocks the calling thread (on a futex: no
+  // wake-ups) until it returns; an exception it throws is thrown here. Called on one of
+  // this loop's fibers, runs `task` at once instead.
+  void run(const std::function<void()>& task);
+
+  struct Stats {
+    std::uint64_t wakeups = 0;  // returns from the loop's wait (epoll_pwait2)
+    std::uint64_t resumes = 0;  // fibers resumed
+    std::uint64_t fibers = 0;   // running now
+    std::uint64_t spawned = 0;  // since the start
+  };
+  Stats stats() const noexcept;
+
+  struct Impl;  // fiber_loop.cpp's alone
+
+ private:
+  std::unique_ptr<Impl> impl_;
+};
+
+// True on a fiber of a FiberLoop (on its thread, between its switches).
+bool on_fiber() noexcept;
+// On a fiber: yields until t (never returns before it) and answers true. Elsewhere answers
+// false at once and the caller sleeps as it would have.
+bool fiber_sleep_until(Clock::time_point t);
+// poll(2) of one descriptor (timeout_ms < 0: no limit): on a fiber the loop's epoll waits
+// for it and the fiber yields; elsewhere it is ::poll. Answers as poll does (1 with
+// p.revents set, 0 on timeout, -1 with errno).
+int poll_one(pollfd& p, int timeout_ms);
+
+}  // namespace nxtloop::protocol
