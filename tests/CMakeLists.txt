@@ -19,6 +19,7 @@ nxtloop_test(protocol_tests
   protocol/codec_roundtrip_test.cpp
   protocol/codec_vectors_test.cpp
   protocol/commands_test.cpp
+  protocol/fiber_loop_test.cpp
   protocol/framing_test.cpp
   protocol/helper_contract_test.cpp
   protocol/hitechnic_compass_test.cpp
@@ -62,7 +63,8 @@ target_link_libraries(sim_tests PRIVATE nxtloop_sim)
 target_compile_definitions(sim_tests PRIVATE NXTEMU_BIN="$<TARGET_FILE:nxtemu>")
 add_dependencies(sim_tests nxtemu)
 nxtloop_test(daemon_tests daemon/cli_options_test.cpp daemon/fuzzy_commands_test.cpp daemon/info_command_test.cpp
-  daemon/real_link_test.cpp daemon/run_test.cpp daemon/controller_choice_test.cpp daemon/adapters_command_test.cpp)
+  daemon/real_link_test.cpp daemon/run_test.cpp daemon/controller_choice_test.cpp daemon/adapters_command_test.cpp
+  daemon/deadline_grid_test.cpp)
 if(NXTLOOP_BRICK_HELPER)
   # The brick helper end to end: its .rxe (built by nbc) uploaded to the emulator.
   nxtloop_test(helper_tests daemon/helper_mode_test.cpp daemon/helper_kill_test.cpp)

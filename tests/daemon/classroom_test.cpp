@@ -54,7 +54,10 @@ TEST(ClassroomConfig, EachKindOfErrorNamesTheFileAndLine) {
 }
 
 struct Classroom {
-  explicit Classroom(const std::string& extra_robot = "", const std::string& token = "") {
+  // fibers: the service's default (robot_loop = "fibers"): the robots' loops on one shared
+  // fiber loop; false: a thread each.
+  explicit Classroom(const std::string& extra_robot = "", const std::string& token = "", bool fibers = true) {
+    if (fibers) runtime = std::make_unique<RobotRuntime>();
     std::string text = "[server]\nlisten = \"127.0.0.1:0\"\nlog_dir = \"/tmp/nxtloop-classroom-" +
                        std::to_string(::getpid()) + "\"\n";
     if (!token.empty()) text += "token = \"" + token + "\"\n";
@@ -64,7 +67,9 @@ struct Classroom {
     auto cfg = parse_classroom_config(text, "test.toml");
     EXPECT_TRUE(cfg.ok()) << cfg.error();
     config = *cfg;
-    for (const auto& r : config.robots) robots.push_back(std::make_unique<ClassroomRobot>(r, config.server.log_dir));
+    for (const auto& r : config.robots) {
+      robots.push_back(std::make_unique<ClassroomRobot>(r, config.server.log_dir, runtime.get()));
+    }
     api = std::make_unique<HttpApi>(config.server, robots);
     const auto bound = api->bind("127.0.0.1", 0);
     port = bound ? *bound : -1;
@@ -102,12 +107,53 @@ struct Classroom {
     return false;
   }
   ClassroomConfig config;
+  std::unique_ptr<RobotRuntime> runtime;  // before the robots: outlives them
   std::vector<std::unique_ptr<ClassroomRobot>> robots;
   std::unique_ptr<HttpApi> api;
   int port = -1;
   std::thread server;
   std::unique_ptr<httplib::Client> client;
 };
+
+// Issue 13: robots of one rate on the fiber loop start their cycles on shared wake-ups (one
+// deadline grid phase), where a thread per robot wakes twice a cycle each. Counted, on the
+// real clock (no time is asserted).
+TEST(ClassroomFibers, RobotsOfOneRateShareTheLoopsWakeUps) {
+  std::string more;
+  for (int i = 3; i <= 16; ++i) {
+    more += fmt::format("[[robot]]\nname = \"r{}\"\nexperiment = \"orientation\"\ntarget_deg = {}\nrate_hz = 50\n", i, 10 * i);
+  }
+  Classroom c{more};
+  ASSERT_GT(c.port, 0);
+  const auto cycles = [&] {
+    std::uint64_t n = 0;
+    for (auto& r : c.robots) n += r->metrics().cycles.load();
+    return n;
+  };
+  ASSERT_TRUE(c.eventually([&] {
+    int running = 0;
+    for (auto& r : c.robots) running += r->snapshot().state == RobotState::Running && r->metrics().cycles > 0;
+    return running == 15;  // and r1
+  }, 30s));
+  const auto w0 = c.runtime->loop.stats().wakeups;
+  const auto k0 = cycles();
+  ASSERT_TRUE(c.eventually([&] { return cycles() - k0 >= 14 * 50; }, 30s));
+  const auto wakeups = c.runtime->loop.stats().wakeups - w0;
+  const auto done = cycles() - k0;
+  // 14 robots in one phase: about two wake-ups a period between them (deadline, replies),
+  // 0.14 a robot cycle; a thread each would be 2. (The rows reach the metrics up to 0.5 s
+  // late, so the count of cycles is low: the ratio errs high.)
+  EXPECT_LT(static_cast<double>(wakeups) / static_cast<double>(done), 1.0) << wakeups << " wake-ups, " << done << " cycles";
+  EXPECT_EQ(c.runtime->grid.occupancy(std::chrono::milliseconds{20})[0], 14u);
+  EXPECT_EQ(c.runtime->loop.stats().fibers, 15u);  // r1 too, at its own rate; r2 is idle
+}
+
+TEST(ClassroomThreads, RobotsRunOnThreadsOfTheirOwnWhenAskedTo) {
+  Classroom c{"", "", /*fibers=*/false};
+  ASSERT_GT(c.port, 0);
+  ASSERT_TRUE(c.eventually([&] { return c.robots[0]->metrics().cycles.load() > 20; }));
+  EXPECT_EQ(c.get("/api/robots/r1")["state"], "running");
+}
 
 TEST(ClassroomApi, ListsEveryRobotWithItsStateAndTelemetry) {
   Classroom c;

@@ -12,6 +12,7 @@
 
 #include <gtest/gtest.h>
 
+#include <atomic>
 #include <chrono>
 #include <csignal>
 #include <filesystem>
@@ -229,6 +230,60 @@ TEST(TelemetryDurability, ATornTailIsMended) {
   EXPECT_EQ(slurp(dir / "b.csv"), "h\n1,2\n");
   EXPECT_EQ(slurp(dir / "c.txt"), "not a csv");
   EXPECT_TRUE(repair_torn_files((dir / "missing").string()).empty());
+  std::filesystem::remove_all(dir);
+}
+
+// One drain for many writers (the classroom service): every row of every writer reaches its
+// file, the drain's wake-ups are the interval's and not the rows' (16 writers cost one
+// wake-up a batch between them), and finish() takes what the drain has not.
+TEST(TelemetryDrain, ManyWritersShareOneThreadsWakeUpsAndLoseNoRow) {
+  const auto dir = temp_dir("drain");
+  TelemetryDrain drain;
+  constexpr int kWriters = 16;
+  constexpr std::uint64_t kRows = 300;
+  std::vector<std::unique_ptr<TelemetryWriter>> writers;
+  std::atomic<std::uint64_t> seen{0};
+  for (int w = 0; w < kWriters; ++w) {
+    auto opened = TelemetryWriter::open((dir / ("w" + std::to_string(w) + ".csv")).string(),
+                                        [&](const TelemetryRow&) { ++seen; }, /*keep_rows=*/false,
+                                        [] { return 0.1; }, [](bool, const std::string&) {}, &drain);
+    ASSERT_TRUE(opened.ok()) << opened.error();
+    writers.push_back(std::move(*opened));
+  }
+  const auto wakeups_before = drain.wakeups();
+  // 300 rows each, pushed in bursts of 50 with pauses, as cycles would.
+  for (std::uint64_t i = 0; i < kRows; ++i) {
+    for (auto& w : writers) w->push(row_at(i, 0.01));
+    if (i % 50 == 49) std::this_thread::sleep_for(30ms);
+  }
+  ASSERT_TRUE(eventually([&] { return seen.load() >= kWriters * kRows / 2; }));  // the drain runs by itself
+  for (auto& w : writers) w->finish();
+  EXPECT_EQ(seen.load(), kWriters * kRows);
+  for (int w = 0; w < kWriters; ++w) {
+    EXPECT_EQ(lines(slurp(dir / ("w" + std::to_string(w) + ".csv"))), kRows + 1) << w;  // the header and every row
+    EXPECT_EQ(writers[w]->csv_counters().rows_lost, 0u);
+  }
+  // 4800 rows: a writer thread each woken every few rows would be hundreds of wake-ups.
+  EXPECT_LT(drain.wakeups() - wakeups_before, 200u);
+  std::filesystem::remove_all(dir);
+}
+
+TEST(TelemetryDrain, AWriterFasterThanItsIntervalWakesTheDrainAndLosesNoRow) {
+  const auto dir = temp_dir("drain-full");
+  TelemetryDrain drain;
+  std::atomic<std::uint64_t> seen{0};
+  // An interval of an hour: only a ring half full wakes the drain.
+  auto opened = TelemetryWriter::open((dir / "busy.csv").string(), [&](const TelemetryRow&) { ++seen; },
+                                      /*keep_rows=*/false, [] { return 3600.0; }, [](bool, const std::string&) {},
+                                      &drain);
+  ASSERT_TRUE(opened.ok());
+  auto& w = **opened;
+  constexpr std::uint64_t kRows = 5 * TelemetryRing::kCapacity;  // five rings' worth, never blocked for good
+  for (std::uint64_t i = 0; i < kRows; ++i) w.push(row_at(i, 0.001));
+  EXPECT_TRUE(eventually([&] { return seen.load() >= kRows - TelemetryRing::kCapacity; }));
+  w.finish();
+  EXPECT_EQ(seen.load(), kRows);
+  EXPECT_EQ(lines(slurp(dir / "busy.csv")), kRows + 1);
   std::filesystem::remove_all(dir);
 }
 

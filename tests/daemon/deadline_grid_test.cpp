@@ -1,0 +1,85 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+// The deadline grid (daemon/loop/deadline_grid.hpp): loops of one period share a phase
+// until it is full, their first deadline is the phase's first at or after now, and a loop
+// that leaves makes room. Pure arithmetic on given times.
+#include <gtest/gtest.h>
+
+#include <chrono>
+
+#include "daemon/loop/deadline_grid.hpp"
+
+namespace nxtloop::daemon {
+namespace {
+
+using namespace std::chrono_literals;
+using Clock = protocol::Clock;
+
+const Clock::time_point kEpoch{std::chrono::seconds{1000}};
+
+TEST(DeadlineGrid, APhaseHoldsATwentiethOfThePeriodOfRobotCycles) {
+  EXPECT_EQ(DeadlineGrid::capacity(50ms), 100u);  // 20 Hz: 2.5 ms / 25 us
+  EXPECT_EQ(DeadlineGrid::capacity(10ms), 20u);   // 100 Hz
+  EXPECT_EQ(DeadlineGrid::capacity(100us), 1u);   // never none
+}
+
+TEST(DeadlineGrid, LoopsOfOnePeriodShareDeadlinesUntilThePhaseIsFull) {
+  DeadlineGrid grid{kEpoch};
+  const auto period = Clock::duration{10ms};
+  const auto room = DeadlineGrid::capacity(period);
+  std::vector<DeadlineGrid::Place> places(room + 1);
+  // Joined at different times, the first `room` loops get deadlines on the epoch's grid.
+  for (std::uint32_t i = 0; i < room; ++i) {
+    const auto now = kEpoch + 3s + std::chrono::microseconds{137 * i};
+    const auto first = grid.join(now, period, places[i]);
+    EXPECT_GE(first, now);
+    EXPECT_LT(first - now, period);
+    EXPECT_EQ((first - kEpoch) % period, Clock::duration::zero()) << i;
+    EXPECT_EQ(places[i].phase, 0u);
+  }
+  // The next one takes the next phase: a sixteenth of the period later.
+  const auto now = kEpoch + 5s + 3ms;
+  const auto first = grid.join(now, period, places[room]);
+  EXPECT_EQ(places[room].phase, 1u);
+  EXPECT_EQ((first - kEpoch) % period, period / DeadlineGrid::kPhases);
+  EXPECT_GE(first, now);
+  EXPECT_EQ(grid.occupancy(period)[0], room);
+  EXPECT_EQ(grid.occupancy(period)[1], 1u);
+  // One leaves phase 0: the next loop goes there again.
+  grid.leave(places[3]);
+  grid.leave(places[3]);  // twice is once
+  DeadlineGrid::Place again;
+  grid.join(now, period, again);
+  EXPECT_EQ(again.phase, 0u);
+  EXPECT_EQ(grid.occupancy(period)[0], room);
+}
+
+TEST(DeadlineGrid, OtherPeriodsHaveTheirOwnPhasesAndBeforeTheEpochWorksToo) {
+  DeadlineGrid grid{kEpoch};
+  DeadlineGrid::Place a, b;
+  const auto early = kEpoch - 123ms;
+  const auto first = grid.join(early, 50ms, a);
+  EXPECT_GE(first, early);
+  EXPECT_LT(first - early, Clock::duration{50ms});
+  EXPECT_EQ((kEpoch - first) % Clock::duration{50ms}, Clock::duration::zero());
+  grid.join(kEpoch + 1s, 10ms, b);
+  EXPECT_EQ(a.phase, 0u);
+  EXPECT_EQ(b.phase, 0u);
+  EXPECT_EQ(grid.occupancy(50ms)[0], 1u);
+  EXPECT_EQ(grid.occupancy(10ms)[0], 1u);
+  EXPECT_EQ(grid.occupancy(20ms)[0], 0u);
+}
+
+TEST(DeadlineGrid, AFullGridFillsTheLeastLoadedPhase) {
+  DeadlineGrid grid{kEpoch};
+  const auto period = Clock::duration{200us};  // one robot a phase
+  ASSERT_EQ(DeadlineGrid::capacity(period), 1u);
+  std::vector<DeadlineGrid::Place> p(DeadlineGrid::kPhases + 2);
+  for (auto& place : p) grid.join(kEpoch, period, place);
+  const auto occ = grid.occupancy(period);
+  EXPECT_EQ(occ[0], 2u);
+  EXPECT_EQ(occ[1], 2u);
+  EXPECT_EQ(occ[2], 1u);
+}
+
+}  // namespace
+}  // namespace nxtloop::daemon

@@ -1,0 +1,153 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+// The fiber loop (protocol/fiber_loop.hpp): fibers that sleep to one instant share a
+// wake-up, a sleep never ends early, a descriptor's wait yields to the other fibers and
+// ends when the descriptor is ready or at its timeout, a task's exception reaches the
+// caller, and a stream link to a brick works unchanged on a fiber. Counts, not times: the
+// real clock is used only to wait, never asserted (the machine's timers are late).
+#include <gtest/gtest.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <chrono>
+#include <stdexcept>
+#include <thread>
+#include <vector>
+
+#include "protocol/brick_client.hpp"
+#include "protocol/clock.hpp"
+#include "protocol/fiber_loop.hpp"
+#include "protocol/stream_link.hpp"
+#include "tests/support/stream_peer.hpp"
+
+namespace nxtloop::protocol {
+namespace {
+
+using namespace std::chrono_literals;
+
+TEST(FiberLoop, FibersThatSleepToOneInstantShareOneWakeUp) {
+  FiberLoop loop;
+  constexpr int kFibers = 32;
+  SteadyClock clock;
+  const auto at = clock.now() + 400ms;
+  std::atomic<int> asleep{0}, early{0};
+  std::vector<std::thread> callers;
+  for (int i = 0; i < kFibers; ++i) {
+    callers.emplace_back([&] {
+      loop.run([&] {
+        ++asleep;
+        clock.sleep_until(at);
+        if (clock.now() < at) ++early;
+      });
+    });
+  }
+  while (asleep.load() < kFibers) std::this_thread::sleep_for(1ms);
+  const auto before = loop.stats();
+  const bool all_asleep_in_time = clock.now() < at - 50ms;
+  for (auto& t : callers) t.join();
+  const auto after = loop.stats();
+  EXPECT_EQ(early.load(), 0);
+  EXPECT_EQ(after.spawned, static_cast<std::uint64_t>(kFibers));
+  EXPECT_EQ(after.fibers, 0u);
+  if (!all_asleep_in_time) GTEST_SKIP() << "the machine took too long to start 32 threads to count the wake-ups";
+  // One wake-up for the instant (a wake-up for the last post's eventfd may come late).
+  EXPECT_LE(after.wakeups - before.wakeups, 2u);
+  EXPECT_EQ(after.resumes - before.resumes, static_cast<std::uint64_t>(kFibers));
+}
+
+TEST(FiberLoop, OffAFiberTheHooksDoWhatTheyAlwaysDid) {
+  EXPECT_FALSE(on_fiber());
+  SteadyClock clock;
+  EXPECT_FALSE(fiber_sleep_until(clock.now() + 1ms));
+  const auto t = clock.now() + 2ms;
+  clock.sleep_until(t);
+  EXPECT_GE(clock.now(), t);
+  int fds[2];
+  ASSERT_EQ(::socketpair(AF_UNIX, SOCK_STREAM, 0, fds), 0);
+  pollfd p{fds[0], POLLIN, 0};
+  EXPECT_EQ(poll_one(p, 1), 0);
+  ASSERT_EQ(::write(fds[1], "x", 1), 1);
+  EXPECT_EQ(poll_one(p, 1000), 1);
+  EXPECT_TRUE(p.revents & POLLIN);
+  ::close(fds[0]);
+  ::close(fds[1]);
+}
+
+TEST(FiberLoop, AFiberWaitingForADescriptorLetsTheOthersRun) {
+  FiberLoop loop;
+  int fds[2];
+  ASSERT_EQ(::socketpair(AF_UNIX, SOCK_STREAM | SOCK_NONBLOCK, 0, fds), 0);
+  std::atomic<int> ticks{0};
+  std::atomic<bool> got{false};
+  int revents = 0, timed_out = -1;
+  std::thread reader{[&] {
+    loop.run([&] {
+      EXPECT_TRUE(on_fiber());
+      pollfd quiet{fds[0], POLLIN, 0};
+      timed_out = poll_one(quiet, 20);  // nothing comes: its timeout
+      pollfd p{fds[0], POLLIN, 0};
+      if (poll_one(p, 10'000) == 1) revents = p.revents;
+      got = true;
+    });
+  }};
+  std::thread ticker{[&] {
+    loop.run([&] {
+      SteadyClock clock;
+      for (int i = 0; i < 20; ++i) {
+        clock.sleep_for(1ms);
+        ++ticks;
+      }
+    });
+  }};
+  ticker.join();  // ran to its end while the reader waited on the same thread
+  EXPECT_EQ(ticks.load(), 20);
+  EXPECT_FALSE(got.load());
+  ASSERT_EQ(::write(fds[1], "x", 1), 1);
+  reader.join();
+  EXPECT_EQ(timed_out, 0);
+  EXPECT_TRUE(revents & POLLIN);
+  ::close(fds[0]);
+  ::close(fds[1]);
+}
+
+TEST(FiberLoop, ATasksExceptionReachesTheCallerAndTheLoopGoesOn) {
+  FiberLoop loop;
+  EXPECT_THROW(loop.run([] { throw std::runtime_error("boom"); }), std::runtime_error);
+  int nested = 0;
+  loop.run([&] {
+    loop.run([&] { nested = on_fiber() ? 1 : 2; });  // on a fiber: at once, inline
+  });
+  EXPECT_EQ(nested, 1);
+  EXPECT_EQ(loop.stats().fibers, 0u);
+}
+
+TEST(FiberLoop, AStreamLinkTalksToABrickFromAFiber) {
+  int fds[2];
+  ASSERT_EQ(::socketpair(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0, fds), 0);
+  // GETBATTERYLEVEL answers 9000 mV, after a pause (the fiber waits for it on the loop).
+  testing::StreamPeer peer{UniqueFd{fds[1]}, [](std::span<const std::uint8_t> req) -> std::vector<testing::Bytes> {
+                             std::this_thread::sleep_for(5ms);
+                             if (req.size() >= 2 && req[1] == 0x0b) return {testing::Bytes{0x02, 0x0b, 0x00, 0x28, 0x23}};
+                             return {};
+                           }};
+  StreamLink link{UniqueFd{fds[0]}, "socketpair"};
+  EXPECT_TRUE(link.waits_cooperatively());
+  FiberLoop loop;
+  int mv = 0;
+  std::uint64_t wakeups_before = loop.stats().wakeups;
+  loop.run([&] {
+    SteadyClock clock;
+    BrickClient client{link, ClientOptions{Milliseconds{2000}, &clock}};
+    for (int i = 0; i < 5; ++i) {
+      auto r = client.get_battery_level();
+      ASSERT_TRUE(r.ok()) << r.error().message();
+      mv = r->millivolts;
+    }
+  });
+  EXPECT_EQ(mv, 9000);
+  EXPECT_EQ(peer.requests(), 5);
+  EXPECT_GE(loop.stats().wakeups - wakeups_before, 5u);  // each reply woke the loop, not a thread of the link's
+}
+
+}  // namespace
+}  // namespace nxtloop::protocol
