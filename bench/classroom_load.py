@@ -15,13 +15,19 @@ N threads at the same rate, two waits a cycle (an emulated robot's cycle waits f
 deadline and for its reply), for the same time: its lateness histogram in the same
 buckets, and its CPU.
 
-Usage: bench/classroom_load.py BUILD_DIR [--robots 8 32 64] [--rate 20] [--seconds 60]
+Usage: bench/classroom_load.py BUILD_DIR [--robots 8 32 64] [--rate 20 100] [--seconds 60]
                                [--poll-ms 100] [--no-floor] [--robot-loop fibers threads]
+                               [--strace-seconds 5]
+
+With robot_loop "fibers" it also gives the fiber loop's wake-ups a robot cycle and the
+telemetry drain's a second (/metrics), and with --strace-seconds the system calls a robot
+cycle (strace -f -c, in a window after the measured one: strace slows what it traces).
 """
 import argparse
 import json
 import os
 import re
+import signal
 import subprocess
 import tempfile
 import time
@@ -53,7 +59,31 @@ def metrics(base):
             rf'^nxtloop_cycle_lateness_ms_bucket{{robot="[^"]*",le="{re.escape(le)}"}} (\S+)$', text, re.M)))
     # cumulative -> per bucket
     per = [hist[0]] + [hist[i] - hist[i - 1] for i in range(1, len(hist))]
-    return {"cycles": total("cycles_total"), "late": total("late_cycles_total"), "hist": per}
+
+    def plain(name):  # a metric without labels (robot_loop "fibers" only)
+        m = re.search(rf"^nxtloop_{name} (\S+)$", text, re.M)
+        return float(m.group(1)) if m else None
+
+    return {"cycles": total("cycles_total"), "late": total("late_cycles_total"), "hist": per,
+            "loop_wakeups": plain("fiber_loop_wakeups_total"), "drain_wakeups": plain("telemetry_drain_wakeups_total")}
+
+
+def count_syscalls(pid, seconds):
+    """System calls of every thread of pid over `seconds` (strace -f -c), or None without strace."""
+    with tempfile.NamedTemporaryFile(mode="r", suffix=".strace") as out:
+        try:
+            st = subprocess.Popen(["strace", "-f", "-c", "-q", "-o", out.name, "-p", str(pid)],
+                                  stderr=subprocess.DEVNULL)
+        except FileNotFoundError:
+            return None
+        time.sleep(seconds)
+        st.send_signal(signal.SIGINT)
+        st.wait(30)
+        for line in out.read().splitlines():
+            f = line.split()
+            if f and f[-1] == "total" and len(f) >= 4:
+                return int(f[3])  # % time, seconds, usecs/call, calls, [errors,] total
+        return None
 
 
 def fmt_hist(per):
@@ -61,7 +91,7 @@ def fmt_hist(per):
     return ", ".join(f"{n} ms {int(c)}" for n, c in zip(names, per))
 
 
-def run(build, robots, rate, seconds, poll_ms, floor, robot_loop):
+def run(build, robots, rate, seconds, poll_ms, floor, robot_loop, strace_seconds):
     with tempfile.TemporaryDirectory() as tmp:
         cfg = os.path.join(tmp, "load.toml")
         with open(cfg, "w") as f:
@@ -99,6 +129,18 @@ def run(build, robots, rate, seconds, poll_ms, floor, robot_loop):
                   f"({1024 * m1 / robots:.0f} KB a robot)", flush=True)
             print(f"  lateness       {fmt_hist(hist)}; late (over 10 % of the period) {late:.0f} of {cycles:.0f}",
                   flush=True)
+            if k1["loop_wakeups"] is not None:
+                print(f"  wake-ups       fiber loop {(k1['loop_wakeups'] - k0['loop_wakeups']) / n:.3f} a robot cycle, "
+                      f"telemetry drain {(k1['drain_wakeups'] - k0['drain_wakeups']) / elapsed:.1f} a second", flush=True)
+            if strace_seconds > 0:
+                ka = metrics(base)
+                calls = count_syscalls(d.pid, strace_seconds)
+                time.sleep(1.1)
+                kb = metrics(base)
+                if calls is not None:
+                    print(f"  system calls   {calls / max(kb['cycles'] - ka['cycles'], 1):.2f} a robot cycle "
+                          f"(strace -f -c over {strace_seconds:g} s, after the window above: strace slows the process)",
+                          flush=True)
         finally:
             d.terminate()
             d.wait(10)
@@ -114,7 +156,8 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("build")
     ap.add_argument("--robots", type=int, nargs="+", default=[8, 32, 64])
-    ap.add_argument("--rate", type=float, default=20)
+    ap.add_argument("--rate", type=float, nargs="+", default=[20])
+    ap.add_argument("--strace-seconds", type=float, default=0, help="count system calls over this long after (0: not)")
     ap.add_argument("--seconds", type=float, default=60)
     ap.add_argument("--poll-ms", type=float, default=100, help="GET /api/robots every this many ms (0: never)")
     ap.add_argument("--no-floor", action="store_true", help="skip the bare timer run")
@@ -122,11 +165,13 @@ def main():
                     help="[server] robot_loop: each in turn, for each number of robots")
     a = ap.parse_args()
     print(f"date {time.strftime('%Y-%m-%d %H:%M')}, {os.cpu_count()} cores; bench/classroom_load.py {a.build} "
-          f"--robots {' '.join(map(str, a.robots))} --rate {a.rate:g} --seconds {a.seconds:g} --poll-ms {a.poll_ms:g} "
-          f"--robot-loop {' '.join(a.robot_loop)}")
-    for n in a.robots:
-        for i, mode in enumerate(a.robot_loop):
-            run(a.build, n, a.rate, a.seconds, a.poll_ms, not a.no_floor and i == len(a.robot_loop) - 1, mode)
+          f"--robots {' '.join(map(str, a.robots))} --rate {' '.join(f'{r:g}' for r in a.rate)} --seconds {a.seconds:g} "
+          f"--poll-ms {a.poll_ms:g} --robot-loop {' '.join(a.robot_loop)} --strace-seconds {a.strace_seconds:g}")
+    for rate in a.rate:
+        for n in a.robots:
+            for i, mode in enumerate(a.robot_loop):
+                run(a.build, n, rate, a.seconds, a.poll_ms, not a.no_floor and i == len(a.robot_loop) - 1, mode,
+                    a.strace_seconds)
 
 
 if __name__ == "__main__":

@@ -90,6 +90,10 @@ struct RecordingStack {
 
 constexpr std::uint64_t kEventFdKey = ~std::uint64_t{0};
 
+// How long a wake-up may be put off to take the waits due just after the first with it
+// (the kernel's own timer slack, 50 us by default, does the same for one timer).
+constexpr Clock::duration kCoalesceWindow = std::chrono::microseconds{250};
+
 }  // namespace
 
 struct FiberLoop::Impl {
@@ -283,7 +287,16 @@ void FiberLoop::Impl::wait_for_events() {
   timespec ts{};
   const timespec* timeout = nullptr;
   if (!timers.empty()) {
-    const auto left = timers.front().at - std::chrono::steady_clock::now();
+    // The wake-up is put off (by kCoalesceWindow at most) to the last wait due within the
+    // window of the first: the replies of robots that started together come back spread by
+    // the time each took to send, tens of microseconds apart, and are taken on one wake-up.
+    auto wake_at = timers.front().at;
+    const auto window_end = wake_at + kCoalesceWindow;
+    for (const Timer& t : timers) {
+      if (t.at <= wake_at || t.at > window_end) continue;
+      if (t.slot < slots.size() && slots[t.slot] && slots[t.slot]->waiting && slots[t.slot]->gen == t.gen) wake_at = t.at;
+    }
+    const auto left = wake_at - std::chrono::steady_clock::now();
     const auto ns = std::max<std::int64_t>(0, std::chrono::duration_cast<std::chrono::nanoseconds>(left).count());
     ts.tv_sec = static_cast<time_t>(ns / 1'000'000'000);
     ts.tv_nsec = static_cast<long>(ns % 1'000'000'000);

@@ -364,6 +364,17 @@ HttpApi::HttpApi(const ServerSettings& settings, std::vector<std::unique_ptr<Cla
       out += fmt::format("nxtloop_cycle_lateness_ms_sum{{robot=\"{}\"}} {}\n", r->name(), r->metrics().lateness_sum_ms.load());
       out += fmt::format("nxtloop_cycle_lateness_ms_count{{robot=\"{}\"}} {}\n", r->name(), cumulative);
     }
+    if (runtime_ != nullptr) {
+      // What the robots' shared threads cost in wake-ups (bench/README.md: divided by the
+      // cycles, the service's wake-ups a robot cycle).
+      const auto loop = runtime_->loop.stats();
+      family("fiber_loop_wakeups_total", "counter", "Wake-ups of the fiber loop that runs the robots' cycles.");
+      out += fmt::format("nxtloop_fiber_loop_wakeups_total {}\n", loop.wakeups);
+      family("fiber_loop_fibers", "gauge", "Robots' runs on the fiber loop now.");
+      out += fmt::format("nxtloop_fiber_loop_fibers {}\n", loop.fibers);
+      family("telemetry_drain_wakeups_total", "counter", "Wake-ups of the thread that writes every robot's telemetry.");
+      out += fmt::format("nxtloop_telemetry_drain_wakeups_total {}\n", runtime_->drain.wakeups());
+    }
     res.set_content(out, "text/plain; version=0.0.4");
   });
   s.set_error_handler([](const httplib::Request& req, httplib::Response& res) {

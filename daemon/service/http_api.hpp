@@ -51,6 +51,8 @@ class HttpApi {
   // With a broker: what GET /api/config tells the dashboard (the site, the broker's
   // websockets address, this daemon's client id). Call before serve.
   void set_broker(std::string site, std::string websocket_url, std::string daemon);
+  // The robots' shared runtime (robot_loop "fibers"): its wake-ups in /metrics. Call before serve.
+  void set_runtime(const RobotRuntime* runtime) { runtime_ = runtime; }
   void stop();
   const HttpCounters& counters() const;
 
@@ -61,6 +63,7 @@ class HttpApi {
   ClassroomRobot* robot_or_404(const httplib::Request& req, httplib::Response& res);
   ServerSettings settings_;
   std::vector<std::unique_ptr<ClassroomRobot>>& robots_;
+  const RobotRuntime* runtime_ = nullptr;
   std::unique_ptr<HttpRouter> router_;
   std::unique_ptr<HttpServer> server_;
   std::mutex surface_mutex_;

@@ -72,6 +72,7 @@ int main(int argc, char** argv) {
     robots.push_back(std::make_unique<daemon::ClassroomRobot>(r, config->server.log_dir, runtime.get()));
   }
   daemon::HttpApi api{config->server, robots};
+  api.set_runtime(runtime.get());
   const auto bound = api.bind(config->server.host, config->server.port);
   if (!bound) {
     fmt::print(stderr, "nxtloopd: {}\n", bound.error());

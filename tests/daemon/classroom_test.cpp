@@ -71,6 +71,7 @@ struct Classroom {
       robots.push_back(std::make_unique<ClassroomRobot>(r, config.server.log_dir, runtime.get()));
     }
     api = std::make_unique<HttpApi>(config.server, robots);
+    api->set_runtime(runtime.get());
     const auto bound = api->bind("127.0.0.1", 0);
     port = bound ? *bound : -1;
     for (auto& r : robots) r->start_thread();
@@ -146,6 +147,11 @@ TEST(ClassroomFibers, RobotsOfOneRateShareTheLoopsWakeUps) {
   EXPECT_LT(static_cast<double>(wakeups) / static_cast<double>(done), 1.0) << wakeups << " wake-ups, " << done << " cycles";
   EXPECT_EQ(c.runtime->grid.occupancy(std::chrono::milliseconds{20})[0], 14u);
   EXPECT_EQ(c.runtime->loop.stats().fibers, 15u);  // r1 too, at its own rate; r2 is idle
+  auto metrics = c.client->Get("/metrics");
+  ASSERT_TRUE(metrics);
+  EXPECT_NE(metrics->body.find("nxtloop_fiber_loop_fibers 15\n"), std::string::npos);
+  EXPECT_NE(metrics->body.find("nxtloop_fiber_loop_wakeups_total "), std::string::npos);
+  EXPECT_NE(metrics->body.find("nxtloop_telemetry_drain_wakeups_total "), std::string::npos);
 }
 
 TEST(ClassroomThreads, RobotsRunOnThreadsOfTheirOwnWhenAskedTo) {
