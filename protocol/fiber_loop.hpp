@@ -4,7 +4,9 @@
 // fiber loop sleeps once (epoll_pwait2) until the earliest of all its fibers' waits is due
 // and then runs every fiber whose wait is over, one after another, with a switch in user
 // space (tens of nanoseconds, no system call) between them. Robots whose deadlines fall on
-// the same instant (daemon/loop/deadline_grid.hpp) then cost one wake-up between them.
+// the same instant (daemon/loop/deadline_grid.hpp) then cost one wake-up between them, and
+// their replies, spread by the time each took to send, another: a wake-up is put off by at
+// most 250 us to take with it the waits due just after the first.
 //
 // The code that runs on a fiber is the ordinary blocking code of the links and the loop:
 // it waits only through the two hooks below, which yield to the loop when called on one

@@ -23,6 +23,7 @@
 #include <set>
 #include <thread>
 
+#include "sim/stream_server.hpp"
 #include "tests/support/raw_http_client.hpp"
 
 namespace nxtloop::daemon {
@@ -152,6 +153,47 @@ TEST(ClassroomFibers, RobotsOfOneRateShareTheLoopsWakeUps) {
   EXPECT_NE(metrics->body.find("nxtloop_fiber_loop_fibers 15\n"), std::string::npos);
   EXPECT_NE(metrics->body.find("nxtloop_fiber_loop_wakeups_total "), std::string::npos);
   EXPECT_NE(metrics->body.find("nxtloop_telemetry_drain_wakeups_total "), std::string::npos);
+}
+
+// Robots over a real stream link (TCP to an emulated brick served in real time, as nxtemu
+// serves one) run on the fiber loop too: their replies wake the loop's epoll, not a thread
+// of their own.
+TEST(ClassroomFibers, RobotsOverTcpRunOnTheLoopBesideEmulatedOnes) {
+  struct Served {
+    sim::EmulatedBrick brick{sim::RobotConfig{}, 7};
+    sim::BrickServer server{brick, sim::LinkLatency::usb(), sim::FaultPlan{}, 7, "tcp"};
+    Result<sim::TcpEndpoint, std::string> endpoint = sim::TcpEndpoint::listen("127.0.0.1", 0);
+    std::atomic<bool> stop{false};
+    std::thread thread;
+  };
+  std::vector<std::unique_ptr<Served>> served;
+  std::string more;
+  for (int i = 0; i < 2; ++i) {
+    auto s = std::make_unique<Served>();
+    ASSERT_TRUE(s->endpoint.ok()) << s->endpoint.error();
+    more += fmt::format("[[robot]]\nname = \"t{}\"\nbrick = \"tcp:{}\"\nexperiment = \"orientation\"\n"
+                        "target_deg = 45\nrate_hz = 20\nmode = \"direct\"\n", i, s->endpoint->address());
+    s->thread = std::thread{[p = s.get()] {
+      protocol::SteadyClock clock;
+      sim::serve_tcp(p->server, *p->endpoint, clock, p->stop);
+    }};
+    served.push_back(std::move(s));
+  }
+  {
+    Classroom c{more};
+    ASSERT_GT(c.port, 0);
+    ASSERT_TRUE(c.eventually([&] {
+      return c.robots[2]->metrics().cycles.load() > 20 && c.robots[3]->metrics().cycles.load() > 20;
+    }, 30s));
+    EXPECT_EQ(c.get("/api/robots/t0")["state"], "running");
+    EXPECT_EQ(c.get("/api/robots/t1")["state"], "running");
+    EXPECT_EQ(c.runtime->loop.stats().fibers, 3u);  // r1 (emulated in process), t0, t1
+    EXPECT_EQ(c.runtime->grid.occupancy(std::chrono::milliseconds{50})[0], 2u);
+  }
+  for (auto& s : served) {
+    s->stop = true;
+    s->thread.join();
+  }
 }
 
 TEST(ClassroomThreads, RobotsRunOnThreadsOfTheirOwnWhenAskedTo) {
