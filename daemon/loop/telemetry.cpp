@@ -4,6 +4,7 @@
 #include <fmt/format.h>
 
 #include <fcntl.h>
+#include <sched.h>
 #include <linux/futex.h>
 #include <sys/resource.h>
 #include <sys/stat.h>
@@ -317,7 +318,13 @@ void TelemetryDrain::wake() noexcept {
 }
 
 void TelemetryDrain::run() {
-  ::setpriority(PRIO_PROCESS, static_cast<id_t>(::gettid()), 10);  // background work, as a writer's
+  // Background work, below every other thread (SCHED_IDLE: a fiber loop that wakes takes the
+  // core from it at once, where a nice value would still let it finish its slice, holding
+  // up every robot of a phase; no privilege needed to lower one's own class). Rows wait in
+  // the rings meanwhile (25 s of them at 20 Hz): a loop busy enough to starve it for that
+  // long would be a loop that misses its deadlines anyway.
+  sched_param idle{};
+  if (::sched_setscheduler(0, SCHED_IDLE, &idle) != 0) ::setpriority(PRIO_PROCESS, static_cast<id_t>(::gettid()), 10);
   for (;;) {
     const auto seen = word_.load(std::memory_order_acquire);
     double interval = 0;

@@ -19,6 +19,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
+#include <cstring>
 #include <functional>
 #include <limits>
 #include <memory>
@@ -82,14 +83,15 @@ struct TelemetryRow {
 extern const char* const kTelemetryHeader;
 std::string format_row(const TelemetryRow& row);
 
-// A bounded single-producer single-consumer queue of rows. 1024 rows are 10 s at 100 Hz:
-// the writer is woken every few rows (TelemetryWriter), so the ring fills only if the
-// writer is stalled that long (a disk that does not answer). The rows are not touched
-// before they are pushed: a robot's ring costs memory as it is used, up to 1024 rows.
+// A bounded single-producer single-consumer queue of rows. 512 rows are 5 s at 100 Hz, 25 s
+// at 20 Hz: the writer (or the drain) takes the rows at least twice a second, so the ring
+// fills only if it is stalled that long (a disk that does not answer). The ring is touched
+// whole when it is made (128 KiB), so that no cycle takes a page fault on first writing a
+// page of it (a fault on the fiber loop's thread holds up every robot behind it).
 class TelemetryRing {
  public:
-  static constexpr std::size_t kCapacity = 1024;
-  TelemetryRing() : rows_{new Slot[kCapacity]} {}
+  static constexpr std::size_t kCapacity = 512;
+  TelemetryRing() : rows_{new Slot[kCapacity]} { std::memset(rows_.get(), 0, kCapacity * sizeof(Slot)); }
   // False when full; the producer then waits (a row is never dropped).
   bool try_push(const TelemetryRow& row) noexcept;
   bool try_pop(TelemetryRow& row) noexcept;
@@ -100,7 +102,7 @@ class TelemetryRing {
 
  private:
   struct Slot {
-    alignas(TelemetryRow) unsigned char bytes[sizeof(TelemetryRow)];  // uninitialised until pushed
+    alignas(TelemetryRow) unsigned char bytes[sizeof(TelemetryRow)];  // zeros until pushed
   };
   static_assert(std::is_trivially_copyable_v<TelemetryRow>);
   std::unique_ptr<Slot[]> rows_;

@@ -162,8 +162,15 @@ Result<ClassroomConfig, std::string> parse_classroom_config(const std::string& t
   }
   if (const auto* s = root["server"].as_table()) {
     c.only(*s,
-           {"listen", "token", "log_dir", "helper_file", "max_streams", "tls_cert_file", "tls_key_file", "robot_loop"},
+           {"listen", "token", "log_dir", "helper_file", "max_streams", "tls_cert_file", "tls_key_file", "robot_loop",
+            "robot_loop_threads"},
            "[server]");
+    double loop_threads = cfg.server.robot_loop_threads;
+    c.number(*s, "robot_loop_threads", loop_threads, 1, 4);
+    if (!c.failed() && loop_threads != std::floor(loop_threads)) {
+      c.fail(*s->get("robot_loop_threads"), "robot_loop_threads must be a whole number");
+    }
+    cfg.server.robot_loop_threads = static_cast<unsigned>(loop_threads);
     c.string(*s, "robot_loop", cfg.server.robot_loop);
     if (!c.failed() && cfg.server.robot_loop != "fibers" && cfg.server.robot_loop != "threads") {
       c.fail(*s->get("robot_loop"), fmt::format("robot_loop is \"fibers\" or \"threads\", not '{}'", cfg.server.robot_loop));

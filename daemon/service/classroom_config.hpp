@@ -26,6 +26,7 @@ struct ServerSettings {
   // fiber loop, its deadlines on a shared grid, one telemetry drain; classroom_robot.hpp) or
   // "threads" (a thread and a telemetry writer thread per robot, as before issue 13).
   std::string robot_loop = "fibers";
+  unsigned robot_loop_threads = 1;  // with "fibers": how many fiber loops (1 to 4), robots dealt in turn
 };
 
 // The warning a daemon prints at start when its token would cross the network in clear (a

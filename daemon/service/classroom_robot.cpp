@@ -4,6 +4,7 @@
 #include <fmt/chrono.h>
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <csignal>
 #include <filesystem>
 
@@ -26,8 +27,27 @@ const char* to_string(RobotState s) {
   return "unknown";
 }
 
+RobotRuntime::RobotRuntime(unsigned loops) : grid(protocol::SteadyClock{}.now()) {
+  loops = std::clamp(loops, 1u, kMaxLoops);
+  for (unsigned i = 0; i < loops; ++i) {
+    this->loops.push_back(std::make_unique<protocol::FiberLoop>(fmt::format("nxtloop-robots{}", i)));
+  }
+}
+
+protocol::FiberLoop& RobotRuntime::next_loop() { return *loops[dealt.fetch_add(1) % loops.size()]; }
+
+protocol::FiberLoop::Stats RobotRuntime::stats() const {
+  protocol::FiberLoop::Stats sum;
+  for (const auto& l : loops) {
+    const auto s = l->stats();
+    sum.wakeups += s.wakeups, sum.resumes += s.resumes, sum.fibers += s.fibers, sum.spawned += s.spawned;
+  }
+  return sum;
+}
+
 ClassroomRobot::ClassroomRobot(RobotSettings settings, std::string log_dir, RobotRuntime* runtime)
-    : settings_(std::move(settings)), log_dir_(std::move(log_dir)), runtime_(runtime) {
+    : settings_(std::move(settings)), log_dir_(std::move(log_dir)), runtime_(runtime),
+      loop_(runtime ? &runtime->next_loop() : nullptr) {
   want_run_ = settings_.experiment != RobotExperiment::Idle;
   if (settings_.emu_fault_gap_s > 0 && settings_.brick == "emu") {
     constexpr double kCampaignHours = 24;
@@ -276,7 +296,7 @@ void ClassroomRobot::run() {
         report = run_experiment(experiment, clock, **writer, stop_run_, on_ready, runtime_ ? &runtime_->grid : nullptr);
       };
       if (runtime_ && connection->link().waits_cooperatively()) {
-        runtime_->loop.run(run);
+        loop_->run(run);
       } else {
         run();
       }

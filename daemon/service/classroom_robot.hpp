@@ -25,6 +25,7 @@
 #include <optional>
 #include <string>
 #include <thread>
+#include <vector>
 
 #include "daemon/service/classroom_config.hpp"
 #include "daemon/loop/deadline_grid.hpp"
@@ -35,17 +36,27 @@
 
 namespace nxtloop::daemon {
 
-// What the robots of one service share (ServerSettings::robot_loop "fibers"): one fiber loop
-// that runs every robot's cycles whose link waits cooperatively (the emulated brick, the
-// stream links; not USB, whose robots keep a thread each), a grid that puts the deadlines
-// of robots of one rate together (daemon/loop/deadline_grid.hpp), and one telemetry drain
-// for all their writers. A robot's own thread then only opens its link and waits between
-// runs; during a run it sleeps on a futex. Made before the robots, destroyed after them.
+// What the robots of one service share (ServerSettings::robot_loop "fibers"): fiber loops
+// (robot_loop_threads, default 1) that run every robot's cycles whose link waits
+// cooperatively (the emulated brick, the stream links; not USB, whose robots keep a thread
+// each), the robots dealt to them in turn; a grid that puts the deadlines of robots of one
+// rate together (daemon/loop/deadline_grid.hpp); and one telemetry drain for all their
+// writers. A robot's own thread then only opens its link and waits between runs; during a
+// run it sleeps on a futex. A second loop (on a second core) halves the robots a loop holds
+// up when it is held up, but doubles the wake-ups, and on the 2-core machine of
+// bench/README.md measured worse: one is the default. Made before the robots, destroyed
+// after them.
 struct RobotRuntime {
-  RobotRuntime() : grid(protocol::SteadyClock{}.now()) {}
-  protocol::FiberLoop loop{"nxtloop-robots"};
+  static constexpr unsigned kMaxLoops = 4;
+  explicit RobotRuntime(unsigned loops = 1);
+  // The loop for the next robot (in turn).
+  protocol::FiberLoop& next_loop();
+  // Every loop's figures, added.
+  protocol::FiberLoop::Stats stats() const;
+  std::vector<std::unique_ptr<protocol::FiberLoop>> loops;
   DeadlineGrid grid;
   TelemetryDrain drain;
+  std::atomic<unsigned> dealt{0};
 };
 
 enum class RobotState { Connecting, Ready, Running, Finished, Stopped, Faulted, Reconnecting };
@@ -162,6 +173,7 @@ class ClassroomRobot {
   RobotSettings settings_;  // guarded by mutex_
   std::string log_dir_;
   RobotRuntime* runtime_ = nullptr;
+  protocol::FiberLoop* loop_ = nullptr;  // the runtime's loop this robot's runs go on
   RobotMetrics metrics_;
   mutable std::mutex mutex_;
   mutable std::condition_variable changed_;

@@ -367,10 +367,10 @@ HttpApi::HttpApi(const ServerSettings& settings, std::vector<std::unique_ptr<Cla
     if (runtime_ != nullptr) {
       // What the robots' shared threads cost in wake-ups (bench/README.md: divided by the
       // cycles, the service's wake-ups a robot cycle).
-      const auto loop = runtime_->loop.stats();
-      family("fiber_loop_wakeups_total", "counter", "Wake-ups of the fiber loop that runs the robots' cycles.");
+      const auto loop = runtime_->stats();
+      family("fiber_loop_wakeups_total", "counter", "Wake-ups of the fiber loops that run the robots' cycles.");
       out += fmt::format("nxtloop_fiber_loop_wakeups_total {}\n", loop.wakeups);
-      family("fiber_loop_fibers", "gauge", "Robots' runs on the fiber loop now.");
+      family("fiber_loop_fibers", "gauge", "Robots' runs on the fiber loops now.");
       out += fmt::format("nxtloop_fiber_loop_fibers {}\n", loop.fibers);
       family("telemetry_drain_wakeups_total", "counter", "Wake-ups of the thread that writes every robot's telemetry.");
       out += fmt::format("nxtloop_telemetry_drain_wakeups_total {}\n", runtime_->drain.wakeups());

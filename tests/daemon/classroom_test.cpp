@@ -52,6 +52,11 @@ TEST(ClassroomConfig, EachKindOfErrorNamesTheFileAndLine) {
   EXPECT_EQ(parse_error("[server]\nlisten = 8080\n"), "class.toml:2: listen must be a string");
   EXPECT_EQ(parse_error("[server]\n"), "class.toml:1: no [[robot]] tables: a classroom needs at least one robot");
   EXPECT_EQ(parse_error("[[robot]]\nname = \"a\"\nname2 = \n").rfind("class.toml:3:", 0), 0u);  // TOML syntax
+  EXPECT_EQ(parse_error("[server]\nrobot_loop = \"coroutines\"\n[[robot]]\nname = \"a\"\n"),
+            "class.toml:2: robot_loop is \"fibers\" or \"threads\", not 'coroutines'");
+  EXPECT_EQ(parse_error("[server]\nrobot_loop_threads = 1.5\n[[robot]]\nname = \"a\"\n"),
+            "class.toml:2: robot_loop_threads must be a whole number");
+  EXPECT_EQ(parse_error("[server]\nrobot_loop_threads = 9\n[[robot]]\nname = \"a\"\n").rfind("class.toml:2: robot_loop_threads must be in", 0), 0u);
 }
 
 struct Classroom {
@@ -137,17 +142,17 @@ TEST(ClassroomFibers, RobotsOfOneRateShareTheLoopsWakeUps) {
     for (auto& r : c.robots) running += r->snapshot().state == RobotState::Running && r->metrics().cycles > 0;
     return running == 15;  // and r1
   }, 30s));
-  const auto w0 = c.runtime->loop.stats().wakeups;
+  const auto w0 = c.runtime->stats().wakeups;
   const auto k0 = cycles();
   ASSERT_TRUE(c.eventually([&] { return cycles() - k0 >= 14 * 50; }, 30s));
-  const auto wakeups = c.runtime->loop.stats().wakeups - w0;
+  const auto wakeups = c.runtime->stats().wakeups - w0;
   const auto done = cycles() - k0;
-  // 14 robots in one phase: about two wake-ups a period between them (deadline, replies),
-  // 0.14 a robot cycle; a thread each would be 2. (The rows reach the metrics up to 0.5 s
+  // 14 robots in one phase: about two wake-ups a period of each loop (deadline, replies),
+  // 0.14 a robot cycle a loop; a thread each would be 2. (The rows reach the metrics up to 0.5 s
   // late, so the count of cycles is low: the ratio errs high.)
   EXPECT_LT(static_cast<double>(wakeups) / static_cast<double>(done), 1.0) << wakeups << " wake-ups, " << done << " cycles";
   EXPECT_EQ(c.runtime->grid.occupancy(std::chrono::milliseconds{20})[0], 14u);
-  EXPECT_EQ(c.runtime->loop.stats().fibers, 15u);  // r1 too, at its own rate; r2 is idle
+  EXPECT_EQ(c.runtime->stats().fibers, 15u);  // r1 too, at its own rate; r2 is idle
   auto metrics = c.client->Get("/metrics");
   ASSERT_TRUE(metrics);
   EXPECT_NE(metrics->body.find("nxtloop_fiber_loop_fibers 15\n"), std::string::npos);
@@ -187,7 +192,7 @@ TEST(ClassroomFibers, RobotsOverTcpRunOnTheLoopBesideEmulatedOnes) {
     }, 30s));
     EXPECT_EQ(c.get("/api/robots/t0")["state"], "running");
     EXPECT_EQ(c.get("/api/robots/t1")["state"], "running");
-    EXPECT_EQ(c.runtime->loop.stats().fibers, 3u);  // r1 (emulated in process), t0, t1
+    EXPECT_EQ(c.runtime->stats().fibers, 3u);  // r1 (emulated in process), t0, t1
     EXPECT_EQ(c.runtime->grid.occupancy(std::chrono::milliseconds{50})[0], 2u);
   }
   for (auto& s : served) {
