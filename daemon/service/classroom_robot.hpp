@@ -140,8 +140,9 @@ class ClassroomRobot {
   // row, in batches); while the robot was polled (GET /api/robots, the
   // dashboard's five times a second) in the last kPolledForSeconds, five; otherwise two
   // (/metrics and the latest row are then up to half a second old). Each refresh is a wake-up of
-  // the robot's telemetry writer, two context switches: most of what an unwatched robot
-  // would otherwise cost the host beyond its cycles (bench/README.md).
+  // the robot's telemetry writer, or with a RobotRuntime of the one drain thread, which wakes at
+  // the shortest interval any of its robots asks for and takes every robot's rows
+  // (bench/README.md).
   void add_viewer() { viewers_.fetch_add(1, std::memory_order_relaxed); }
   void remove_viewer() { viewers_.fetch_sub(1, std::memory_order_relaxed); }
   void note_polled() {
