@@ -56,7 +56,10 @@ struct Fiber {
   std::exception_ptr error;
   bool finished = false;
   std::uint32_t slot = 0;
-  std::uint32_t gen = 0;  // bumped at the start and end of every wait: older timers are stale
+  // The wait's number, from one counter of the loop's (never reused, not even by the next
+  // fiber in this slot), set at the start of every wait and bumped at its end: a timer or an
+  // event of an older wait is stale.
+  std::uint64_t gen = 0;
   bool waiting = false;
   int wait_fd = -1;        // the descriptor waited for (armed in the epoll set), or -1
   std::uint32_t revents = 0;
@@ -71,7 +74,8 @@ struct Fiber {
 struct Timer {
   Clock::time_point at;
   std::uint64_t order;  // equal deadlines: first come, first run
-  std::uint32_t slot, gen;
+  std::uint32_t slot;
+  std::uint64_t gen;
   bool operator>(const Timer& o) const noexcept { return at != o.at ? at > o.at : order > o.order; }
 };
 
@@ -112,6 +116,8 @@ struct FiberLoop::Impl {
   std::vector<std::uint32_t> free_slots;
   std::vector<Timer> timers;  // a min-heap (std::greater)
   std::uint64_t timer_order = 0;
+  std::uint64_t wait_counter = 0;  // Fiber::gen
+  bool use_pwait2 = true;
   std::vector<Fiber*> ready, running;
   std::uint64_t live = 0;
   Fiber* current = nullptr;
@@ -123,8 +129,10 @@ struct FiberLoop::Impl {
 
   void main();
   void take_posted();
+  void spawn(std::unique_ptr<Fiber> f);
   void resume(Fiber* f);
   void yield(Fiber* f);
+  static void complete(Completion* c, std::exception_ptr error);
   void wake(Fiber* f, std::uint32_t revents);
   void add_timer(Fiber* f, Clock::time_point t);
   void wait_for_events();
@@ -142,11 +150,15 @@ FiberLoop::FiberLoop(std::string name, std::size_t stack_bytes) : impl_(std::mak
   impl_->epoll_fd = ::epoll_create1(EPOLL_CLOEXEC);
   if (impl_->epoll_fd < 0) throw std::system_error(errno, std::generic_category(), "epoll_create1");
   impl_->event_fd = ::eventfd(0, EFD_CLOEXEC | EFD_NONBLOCK);
-  if (impl_->event_fd < 0) throw std::system_error(errno, std::generic_category(), "eventfd");
   epoll_event ev{};
   ev.events = EPOLLIN;
   ev.data.u64 = kEventFdKey;
-  ::epoll_ctl(impl_->epoll_fd, EPOLL_CTL_ADD, impl_->event_fd, &ev);
+  if (impl_->event_fd < 0 || ::epoll_ctl(impl_->epoll_fd, EPOLL_CTL_ADD, impl_->event_fd, &ev) != 0) {
+    const int err = errno;
+    if (impl_->event_fd >= 0) ::close(impl_->event_fd);
+    ::close(impl_->epoll_fd);
+    throw std::system_error(err, std::generic_category(), "eventfd");
+  }
   impl_->timers.reserve(256);
   impl_->ready.reserve(256);
   impl_->running.reserve(256);
@@ -199,14 +211,33 @@ void FiberLoop::Impl::take_posted() {
     batch.swap(posted);
   }
   for (Fiber* raw : batch) {
-    std::unique_ptr<Fiber> f{raw};
+    Completion* c = raw->completion;
+    try {
+      spawn(std::unique_ptr<Fiber>{raw});
+    } catch (...) {
+      // No memory for its stack or its slot: the caller's run() throws; the loop goes on.
+      complete(c, std::current_exception());
+    }
+  }
+}
+
+void FiberLoop::Impl::spawn(std::unique_ptr<Fiber> f) {
+  {  // everything that may throw comes before the fiber is put in its slot
     if (free_slots.empty()) {
-      f->slot = static_cast<std::uint32_t>(slots.size());
       slots.emplace_back();
+      f->slot = static_cast<std::uint32_t>(slots.size() - 1);
     } else {
       f->slot = free_slots.back();
       free_slots.pop_back();
     }
+    struct GiveBack {  // the slot, if the fiber cannot be made
+      Impl* self;
+      std::uint32_t slot;
+      bool keep = false;
+      ~GiveBack() {
+        if (!keep) self->free_slots.push_back(slot);
+      }
+    } give_back{this, f->slot};
     Fiber* p = f.get();
     p->self = ctx::fiber{std::allocator_arg, RecordingStack{ctx::protected_fixedsize_stack{stack_bytes}, p},
                          [this, p](ctx::fiber&& back) {
@@ -226,7 +257,9 @@ void FiberLoop::Impl::take_posted() {
 #endif
                            return std::move(p->back);
                          }};
+    ready.reserve(ready.size() + 1);
     slots[p->slot] = std::move(f);
+    give_back.keep = true;
     ++live;
     fibers.store(live, std::memory_order_relaxed);
     spawned.fetch_add(1, std::memory_order_relaxed);
@@ -252,12 +285,15 @@ void FiberLoop::Impl::resume(Fiber* f) {
   free_slots.push_back(f->slot);
   --live;
   fibers.store(live, std::memory_order_relaxed);
-  Completion* c = owned->completion;
-  {
-    std::lock_guard lock{c->mutex};
-    c->error = owned->error;
-    c->done = true;
-  }
+  complete(owned->completion, owned->error);
+}
+
+void FiberLoop::Impl::complete(Completion* c, std::exception_ptr error) {
+  // Notified under the lock: the caller may return (and its Completion, on its stack, go)
+  // as soon as it sees done, which it cannot before the lock is let go.
+  std::lock_guard lock{c->mutex};
+  c->error = std::move(error);
+  c->done = true;
   c->cv.notify_one();
 }
 
@@ -278,7 +314,7 @@ void FiberLoop::Impl::add_timer(Fiber* f, Clock::time_point t) {
 
 void FiberLoop::Impl::wake(Fiber* f, std::uint32_t revents) {
   f->waiting = false;
-  ++f->gen;  // its timer, if any, is stale now
+  f->gen = ++wait_counter;  // its timer, if any, is stale now
   f->revents = revents;
   ready.push_back(f);
 }
@@ -303,7 +339,16 @@ void FiberLoop::Impl::wait_for_events() {
     timeout = &ts;
   }
   epoll_event events[64];
-  const int n = ::epoll_pwait2(epoll_fd, events, 64, timeout, nullptr);
+  int n = use_pwait2 ? ::epoll_pwait2(epoll_fd, events, 64, timeout, nullptr) : -1;
+  if (n < 0 && (!use_pwait2 || errno == ENOSYS || errno == EPERM)) {
+    // A kernel before 5.11, or a sandbox that refuses it: milliseconds, rounded up.
+    use_pwait2 = false;
+    const int ms = timeout == nullptr ? -1
+                                      : static_cast<int>(std::min<long long>(
+                                            (static_cast<long long>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec + 999'999) / 1'000'000,
+                                            1 << 30));
+    n = ::epoll_wait(epoll_fd, events, 64, ms);
+  }
   wakeups.fetch_add(1, std::memory_order_relaxed);
   for (int i = 0; i < n; ++i) {
     const auto key = events[i].data.u64;
@@ -312,10 +357,10 @@ void FiberLoop::Impl::wait_for_events() {
       if (::read(event_fd, &count, sizeof count) < 0) {}
       continue;
     }
-    const auto slot = static_cast<std::uint32_t>(key >> 32), gen = static_cast<std::uint32_t>(key);
+    const auto slot = static_cast<std::uint32_t>(key >> 32), gen = static_cast<std::uint32_t>(key);  // its low half
     if (slot >= slots.size() || !slots[slot]) continue;
     Fiber* f = slots[slot].get();
-    if (!f->waiting || f->gen != gen || f->wait_fd < 0) continue;
+    if (!f->waiting || static_cast<std::uint32_t>(f->gen) != gen || f->wait_fd < 0) continue;
     f->wait_fd = -1;  // EPOLLONESHOT: disarmed by the event
     wake(f, events[i].events);
   }
@@ -360,11 +405,13 @@ bool fiber_sleep_until(Clock::time_point t) {
   if (!on_fiber()) return false;
   auto* loop = tl_loop;
   Fiber* f = loop->current;
-  if (t <= std::chrono::steady_clock::now()) return true;
-  ++f->gen;
-  f->waiting = true;
-  loop->add_timer(f, t);
-  loop->yield(f);
+  // Woken only by its own timer; the loop is checked all the same: never before t.
+  while (t > std::chrono::steady_clock::now()) {
+    f->gen = ++loop->wait_counter;
+    f->waiting = true;
+    loop->add_timer(f, t);
+    loop->yield(f);
+  }
   return true;
 }
 
@@ -372,11 +419,11 @@ int poll_one(pollfd& p, int timeout_ms) {
   if (!on_fiber() || timeout_ms == 0) return ::poll(&p, 1, timeout_ms);
   auto* loop = tl_loop;
   Fiber* f = loop->current;
-  ++f->gen;
+  f->gen = ++loop->wait_counter;
   epoll_event ev{};
   ev.events = EPOLLONESHOT | ((p.events & POLLIN) ? EPOLLIN : 0u) | ((p.events & POLLOUT) ? EPOLLOUT : 0u) |
               ((p.events & POLLPRI) ? EPOLLPRI : 0u);
-  ev.data.u64 = (std::uint64_t{f->slot} << 32) | f->gen;
+  ev.data.u64 = (std::uint64_t{f->slot} << 32) | static_cast<std::uint32_t>(f->gen);
   // Armed again if the descriptor is in the set from an earlier wait; added otherwise.
   if (::epoll_ctl(loop->epoll_fd, EPOLL_CTL_MOD, p.fd, &ev) != 0) {
     if (errno != ENOENT || ::epoll_ctl(loop->epoll_fd, EPOLL_CTL_ADD, p.fd, &ev) != 0) return ::poll(&p, 1, timeout_ms);

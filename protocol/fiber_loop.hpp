@@ -4,9 +4,11 @@
 // fiber loop sleeps once (epoll_pwait2) until the earliest of all its fibers' waits is due
 // and then runs every fiber whose wait is over, one after another, with a switch in user
 // space (tens of nanoseconds, no system call) between them. Robots whose deadlines fall on
-// the same instant (daemon/loop/deadline_grid.hpp) then cost one wake-up between them, and
-// their replies, spread by the time each took to send, another: a wake-up is put off by at
-// most 250 us to take with it the waits due just after the first.
+// the same instant (daemon/loop/deadline_grid.hpp) then cost one wake-up between them. A
+// wake-up for a timed wait is put off by at most 250 us to take with it the timed waits due
+// just after the first: the in-process emulated brick's replies (sleeps on the clock),
+// spread by the time each robot took to send, then come on one or two. (A stream link's
+// reply is a descriptor event: it wakes the loop when it arrives.)
 //
 // The code that runs on a fiber is the ordinary blocking code of the links and the loop:
 // it waits only through the two hooks below, which yield to the loop when called on one
@@ -16,8 +18,10 @@
 //   poll of one descriptor   -> poll_one            (stream links: tty, rfcomm, tcp)
 //
 // A link that waits any other way (libusb's synchronous transfers) must not run on a fiber:
-// Link::waits_cooperatively() says which do. Nothing here allocates per wait once the
-// loop's heap of timers has grown to the number of fibers.
+// Link::waits_cooperatively() says which do. A wait allocates nothing once the loop's heap
+// of timers has grown to its high-water mark: one entry a timed wait outstanding, stale
+// ones included (a descriptor wait that ends by its event leaves its timeout there until
+// it is due).
 #pragma once
 
 #include <poll.h>

@@ -52,7 +52,8 @@ RunReport run_experiment(Experiment& experiment, Clock& clock, TelemetryWriter& 
         report.lateness_ms.reserve(n > 0 ? n : 1 << 16);
       }
       // In a process of many robots, the deadlines go where others' fall (deadline_grid.hpp).
-      const GridPlace place{grid, clock.now(), period};
+      // (Paced by the brick, the loop has no deadlines of its own to place.)
+      const GridPlace place{experiment.paced_by_brick() ? nullptr : grid, clock.now(), period};
       const auto start = place.start();
       experiment.set_time_origin(start);
       int consecutive_timeouts = 0;

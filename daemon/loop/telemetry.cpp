@@ -4,7 +4,6 @@
 #include <fmt/format.h>
 
 #include <fcntl.h>
-#include <sched.h>
 #include <linux/futex.h>
 #include <sys/resource.h>
 #include <sys/stat.h>
@@ -182,9 +181,14 @@ void TelemetryWriter::wake_writer() noexcept {
 
 void TelemetryWriter::push(const TelemetryRow& row) noexcept {
   if (drain_) {
-    while (!ring_.try_push(row)) {
+    // A full ring (the drain held up 25 s at 20 Hz by a file that does not answer): the row
+    // is counted lost, not waited for. The cycle runs on a fiber loop with other robots,
+    // which a wait here would stop (the service's CSV is best effort: control does not stop
+    // for a disk).
+    if (!ring_.try_push(row)) {
+      rows_lost_.fetch_add(1, std::memory_order_relaxed);
       drain_->wake();
-      std::this_thread::yield();
+      return;
     }
     // Half a ring behind (a drain held up by a slow disk): asked again every 64 rows.
     if (ring_.size() >= TelemetryRing::kCapacity / 2 && ++unannounced_ % kWakeRows == 0) drain_->wake();
@@ -318,13 +322,10 @@ void TelemetryDrain::wake() noexcept {
 }
 
 void TelemetryDrain::run() {
-  // Background work, below every other thread (SCHED_IDLE: a fiber loop that wakes takes the
-  // core from it at once, where a nice value would still let it finish its slice, holding
-  // up every robot of a phase; no privilege needed to lower one's own class). Rows wait in
-  // the rings meanwhile (25 s of them at 20 Hz): a loop busy enough to starve it for that
-  // long would be a loop that misses its deadlines anyway.
-  sched_param idle{};
-  if (::sched_setscheduler(0, SCHED_IDLE, &idle) != 0) ::setpriority(PRIO_PROCESS, static_cast<id_t>(::gettid()), 10);
+  // Background work, as a writer's (nice 10): under contention the robots' loops go first,
+  // but the rows still get a share of a core (SCHED_IDLE, tried, would starve them on a
+  // busy PC, and with them the CSV's half-second durability).
+  ::setpriority(PRIO_PROCESS, static_cast<id_t>(::gettid()), 10);
   for (;;) {
     const auto seen = word_.load(std::memory_order_acquire);
     double interval = 0;

@@ -158,7 +158,8 @@ class TelemetryWriter {
   // writer's share of a cycle small.
   //
   // With a TelemetryDrain the cycle wakes nothing: the drain's thread takes every writer's
-  // rows in one wake-up (the cycle wakes it only when its ring is half full).
+  // rows in one wake-up (the cycle wakes it only when its ring is half full), and a row
+  // that finds the ring full is counted lost (csv_counters().rows_lost) instead of waited for.
   void push(const TelemetryRow& row) noexcept;
   static constexpr std::uint32_t kWakeRows = 64;  // a sixteenth of the ring
   // The default: a progress line refreshed four times a second.

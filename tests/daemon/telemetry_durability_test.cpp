@@ -268,22 +268,24 @@ TEST(TelemetryDrain, ManyWritersShareOneThreadsWakeUpsAndLoseNoRow) {
   std::filesystem::remove_all(dir);
 }
 
-TEST(TelemetryDrain, AWriterFasterThanItsIntervalWakesTheDrainAndLosesNoRow) {
-  const auto dir = temp_dir("drain-full");
+TEST(TelemetryDrain, AWriterHalfARingBehindWakesTheDrainBeforeItsInterval) {
+  const auto dir = temp_dir("drain-half");
   TelemetryDrain drain;
   std::atomic<std::uint64_t> seen{0};
-  // An interval of an hour: only a ring half full wakes the drain.
+  // An interval of an hour: only the ring half full can wake the drain in this test.
   auto opened = TelemetryWriter::open((dir / "busy.csv").string(), [&](const TelemetryRow&) { ++seen; },
                                       /*keep_rows=*/false, [] { return 3600.0; }, [](bool, const std::string&) {},
                                       &drain);
   ASSERT_TRUE(opened.ok());
   auto& w = **opened;
-  constexpr std::uint64_t kRows = 5 * TelemetryRing::kCapacity;  // five rings' worth, never blocked for good
-  for (std::uint64_t i = 0; i < kRows; ++i) w.push(row_at(i, 0.001));
-  EXPECT_TRUE(eventually([&] { return seen.load() >= kRows - TelemetryRing::kCapacity; }));
+  std::this_thread::sleep_for(50ms);  // the drain has seen the writer and sleeps its hour
+  const std::uint64_t rows = TelemetryRing::kCapacity / 2 + 2 * TelemetryWriter::kWakeRows;  // never full
+  for (std::uint64_t i = 0; i < rows; ++i) w.push(row_at(i, 0.001));
+  EXPECT_TRUE(eventually([&] { return seen.load() >= TelemetryRing::kCapacity / 2; }));
   w.finish();
-  EXPECT_EQ(seen.load(), kRows);
-  EXPECT_EQ(lines(slurp(dir / "busy.csv")), kRows + 1);
+  EXPECT_EQ(seen.load(), rows);
+  EXPECT_EQ(w.csv_counters().rows_lost, 0u);
+  EXPECT_EQ(lines(slurp(dir / "busy.csv")), rows + 1);
   std::filesystem::remove_all(dir);
 }
 

@@ -79,7 +79,8 @@ TEST(FiberLoop, AFiberWaitingForADescriptorLetsTheOthersRun) {
   ASSERT_EQ(::socketpair(AF_UNIX, SOCK_STREAM | SOCK_NONBLOCK, 0, fds), 0);
   std::atomic<int> ticks{0};
   std::atomic<bool> got{false};
-  int revents = 0, timed_out = -1;
+  std::atomic<int> timed_out{-1};
+  int revents = 0;
   std::thread reader{[&] {
     loop.run([&] {
       EXPECT_TRUE(on_fiber());
@@ -90,6 +91,9 @@ TEST(FiberLoop, AFiberWaitingForADescriptorLetsTheOthersRun) {
       got = true;
     });
   }};
+  // The reader is in its second wait before the ticker comes: were that wait to block the
+  // loop's thread, the ticker could not run (and the test would not end).
+  while (timed_out.load() < 0) std::this_thread::sleep_for(1ms);
   std::thread ticker{[&] {
     loop.run([&] {
       SteadyClock clock;
@@ -104,10 +108,41 @@ TEST(FiberLoop, AFiberWaitingForADescriptorLetsTheOthersRun) {
   EXPECT_FALSE(got.load());
   ASSERT_EQ(::write(fds[1], "x", 1), 1);
   reader.join();
-  EXPECT_EQ(timed_out, 0);
+  EXPECT_EQ(timed_out.load(), 0);
   EXPECT_TRUE(revents & POLLIN);
   ::close(fds[0]);
   ::close(fds[1]);
+}
+
+// A descriptor wait that ends by its event leaves its timeout in the loop's heap until due;
+// the next run in the same slot must not be woken by it (each wait has its own number).
+TEST(FiberLoop, AnEarlierWaitsLeftoverTimeoutDoesNotWakeTheNextFiberInItsSlot) {
+  FiberLoop loop;
+  int a[2], b[2];
+  ASSERT_EQ(::socketpair(AF_UNIX, SOCK_STREAM, 0, a), 0);
+  ASSERT_EQ(::socketpair(AF_UNIX, SOCK_STREAM, 0, b), 0);
+  ASSERT_EQ(::write(a[1], "x", 1), 1);
+  // The first fiber's wait ends at once by its event; its 300 ms timeout stays behind.
+  loop.run([&] {
+    pollfd p{a[0], POLLIN, 0};
+    EXPECT_EQ(poll_one(p, 300), 1);
+  });
+  // The next one (the same slot: it is free again) waits for a byte that comes after that.
+  std::atomic<bool> waiting{false};
+  int answered = -1;
+  std::thread second{[&] {
+    loop.run([&] {
+      waiting = true;
+      pollfd p{b[0], POLLIN, 0};
+      answered = poll_one(p, 10'000);
+    });
+  }};
+  while (!waiting.load()) std::this_thread::sleep_for(1ms);
+  std::this_thread::sleep_for(600ms);  // past the first wait's timeout
+  ASSERT_EQ(::write(b[1], "y", 1), 1);
+  second.join();
+  EXPECT_EQ(answered, 1);  // woken by its byte, not by the first wait's timeout (0)
+  for (int fd : {a[0], a[1], b[0], b[1]}) ::close(fd);
 }
 
 TEST(FiberLoop, ATasksExceptionReachesTheCallerAndTheLoopGoesOn) {
