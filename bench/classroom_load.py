@@ -91,11 +91,12 @@ def fmt_hist(per):
     return ", ".join(f"{n} ms {int(c)}" for n, c in zip(names, per))
 
 
-def run(build, robots, rate, seconds, poll_ms, floor, robot_loop, strace_seconds):
+def run(build, robots, rate, seconds, poll_ms, floor, robot_loop, strace_seconds, loop_threads=1):
     with tempfile.TemporaryDirectory() as tmp:
         cfg = os.path.join(tmp, "load.toml")
         with open(cfg, "w") as f:
-            f.write(f'[server]\nlisten = "127.0.0.1:0"\nlog_dir = "{tmp}/runs"\nrobot_loop = "{robot_loop}"\n')
+            f.write(f'[server]\nlisten = "127.0.0.1:0"\nlog_dir = "{tmp}/runs"\nrobot_loop = "{robot_loop}"\n'
+                    f'robot_loop_threads = {loop_threads}\n')
             for i in range(robots):
                 f.write(f'[[robot]]\nname = "r{i}"\nexperiment = "orientation"\ntarget_deg = {(37 * i) % 360}\n'
                         f"rate_hz = {rate}\nseed = {i + 1}\n")
@@ -123,7 +124,7 @@ def run(build, robots, rate, seconds, poll_ms, floor, robot_loop, strace_seconds
             late = k1["late"] - k0["late"]
             hist = [b - a for a, b in zip(k0["hist"], k1["hist"])]
             n = max(cycles, 1)
-            print(f"robots {robots:3d} at {rate:g} Hz ({robot_loop}), {elapsed:.0f} s, {polls} API polls: CPU {100 * cpu / elapsed:.1f} % "
+            print(f"robots {robots:3d} at {rate:g} Hz ({robot_loop}{'' if loop_threads == 1 else f', {loop_threads} loops'}), {elapsed:.0f} s, {polls} API polls: CPU {100 * cpu / elapsed:.1f} % "
                   f"of a core, {1e6 * cpu / n:.1f} us a robot cycle; switches {(s1[0] - s0[0]) / n:.2f} voluntary, "
                   f"{(s1[1] - s0[1]) / n:.2f} involuntary a cycle; RSS {m0:.1f} MB -> {m1:.1f} MB "
                   f"({1024 * m1 / robots:.0f} KB a robot)", flush=True)
@@ -158,6 +159,7 @@ def main():
     ap.add_argument("--robots", type=int, nargs="+", default=[8, 32, 64])
     ap.add_argument("--rate", type=float, nargs="+", default=[20])
     ap.add_argument("--strace-seconds", type=float, default=0, help="count system calls over this long after (0: not)")
+    ap.add_argument("--loop-threads", type=int, default=1, help="[server] robot_loop_threads (fibers)")
     ap.add_argument("--seconds", type=float, default=60)
     ap.add_argument("--poll-ms", type=float, default=100, help="GET /api/robots every this many ms (0: never)")
     ap.add_argument("--no-floor", action="store_true", help="skip the bare timer run")
@@ -166,12 +168,13 @@ def main():
     a = ap.parse_args()
     print(f"date {time.strftime('%Y-%m-%d %H:%M')}, {os.cpu_count()} cores; bench/classroom_load.py {a.build} "
           f"--robots {' '.join(map(str, a.robots))} --rate {' '.join(f'{r:g}' for r in a.rate)} --seconds {a.seconds:g} "
-          f"--poll-ms {a.poll_ms:g} --robot-loop {' '.join(a.robot_loop)} --strace-seconds {a.strace_seconds:g}")
+          f"--poll-ms {a.poll_ms:g} --robot-loop {' '.join(a.robot_loop)} --strace-seconds {a.strace_seconds:g} "
+          f"--loop-threads {a.loop_threads}")
     for rate in a.rate:
         for n in a.robots:
             for i, mode in enumerate(a.robot_loop):
                 run(a.build, n, rate, a.seconds, a.poll_ms, not a.no_floor and i == len(a.robot_loop) - 1, mode,
-                    a.strace_seconds)
+                    a.strace_seconds, a.loop_threads)
 
 
 if __name__ == "__main__":
