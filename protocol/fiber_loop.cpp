@@ -125,7 +125,7 @@ struct FiberLoop::Impl {
   const void* loop_stack_bottom = nullptr;
   std::size_t loop_stack_size = 0;
 
-  std::atomic<std::uint64_t> wakeups{0}, resumes{0}, fibers{0}, spawned{0};
+  std::atomic<std::uint64_t> wakeups{0}, resumes{0}, fibers{0}, spawned{0}, timer_count{0};
 
   void main();
   void take_posted();
@@ -135,6 +135,7 @@ struct FiberLoop::Impl {
   static void complete(Completion* c, std::exception_ptr error);
   void wake(Fiber* f, std::uint32_t revents);
   void add_timer(Fiber* f, Clock::time_point t);
+  bool live_timer(const Timer& t) const noexcept;
   void wait_for_events();
 };
 
@@ -180,7 +181,8 @@ FiberLoop::~FiberLoop() {
 
 FiberLoop::Stats FiberLoop::stats() const noexcept {
   return {impl_->wakeups.load(std::memory_order_relaxed), impl_->resumes.load(std::memory_order_relaxed),
-          impl_->fibers.load(std::memory_order_relaxed), impl_->spawned.load(std::memory_order_relaxed)};
+          impl_->fibers.load(std::memory_order_relaxed), impl_->spawned.load(std::memory_order_relaxed),
+          impl_->timer_count.load(std::memory_order_relaxed)};
 }
 
 void FiberLoop::run(const std::function<void()>& task) {
@@ -319,7 +321,19 @@ void FiberLoop::Impl::wake(Fiber* f, std::uint32_t revents) {
   ready.push_back(f);
 }
 
+bool FiberLoop::Impl::live_timer(const Timer& t) const noexcept {
+  return t.slot < slots.size() && slots[t.slot] && slots[t.slot]->waiting && slots[t.slot]->gen == t.gen;
+}
+
 void FiberLoop::Impl::wait_for_events() {
+  // Descriptor waits that ended by their event leave their timeouts behind until due: when
+  // those outnumber the fibers four to one, they go (one pass), so that the heap and the
+  // coalescing pass below stay the size of the waits outstanding.
+  if (timers.size() > 64 && timers.size() > 4 * live) {
+    std::erase_if(timers, [&](const Timer& t) { return !live_timer(t); });
+    std::make_heap(timers.begin(), timers.end(), std::greater<>{});
+  }
+  timer_count.store(timers.size(), std::memory_order_relaxed);
   timespec ts{};
   const timespec* timeout = nullptr;
   if (!timers.empty()) {
@@ -330,7 +344,7 @@ void FiberLoop::Impl::wait_for_events() {
     const auto window_end = wake_at + kCoalesceWindow;
     for (const Timer& t : timers) {
       if (t.at <= wake_at || t.at > window_end) continue;
-      if (t.slot < slots.size() && slots[t.slot] && slots[t.slot]->waiting && slots[t.slot]->gen == t.gen) wake_at = t.at;
+      if (live_timer(t)) wake_at = t.at;
     }
     const auto left = wake_at - std::chrono::steady_clock::now();
     const auto ns = std::max<std::int64_t>(0, std::chrono::duration_cast<std::chrono::nanoseconds>(left).count());

@@ -19,9 +19,9 @@
 //
 // A link that waits any other way (libusb's synchronous transfers) must not run on a fiber:
 // Link::waits_cooperatively() says which do. A wait allocates nothing once the loop's heap
-// of timers has grown to its high-water mark: one entry a timed wait outstanding, stale
-// ones included (a descriptor wait that ends by its event leaves its timeout there until
-// it is due).
+// of timers has grown to its high-water mark: one entry a timed wait outstanding, and the
+// timeouts that descriptor waits ended by their events left behind (dropped in one pass
+// when they outnumber the fibers four to one).
 #pragma once
 
 #include <poll.h>
@@ -56,6 +56,7 @@ class FiberLoop {
     std::uint64_t resumes = 0;  // fibers resumed
     std::uint64_t fibers = 0;   // running now
     std::uint64_t spawned = 0;  // since the start
+    std::uint64_t timers = 0;   // in the loop's heap at its last wait, stale ones included
   };
   Stats stats() const noexcept;
 

@@ -40,7 +40,8 @@ protocol::FiberLoop::Stats RobotRuntime::stats() const {
   protocol::FiberLoop::Stats sum;
   for (const auto& l : loops) {
     const auto s = l->stats();
-    sum.wakeups += s.wakeups, sum.resumes += s.resumes, sum.fibers += s.fibers, sum.spawned += s.spawned;
+    sum.wakeups += s.wakeups, sum.resumes += s.resumes, sum.fibers += s.fibers, sum.spawned += s.spawned,
+        sum.timers += s.timers;
   }
   return sum;
 }

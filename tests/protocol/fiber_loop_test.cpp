@@ -8,6 +8,7 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <stdexcept>
@@ -143,6 +144,33 @@ TEST(FiberLoop, AnEarlierWaitsLeftoverTimeoutDoesNotWakeTheNextFiberInItsSlot) {
   second.join();
   EXPECT_EQ(answered, 1);  // woken by its byte, not by the first wait's timeout (0)
   for (int fd : {a[0], a[1], b[0], b[1]}) ::close(fd);
+}
+
+// Each descriptor wait that ends by its event leaves its timeout behind; 500 of them do not
+// stay in the loop's heap (they are dropped once they outnumber the fibers four to one).
+TEST(FiberLoop, TimeoutsLeftBehindByDescriptorWaitsDoNotPileUp) {
+  FiberLoop loop;
+  int fds[2];
+  ASSERT_EQ(::socketpair(AF_UNIX, SOCK_STREAM, 0, fds), 0);
+  std::uint64_t most = 0;
+  loop.run([&] {
+    SteadyClock clock;
+    for (int i = 0; i < 500; ++i) {
+      ASSERT_EQ(::write(fds[1], "x", 1), 1);
+      pollfd p{fds[0], POLLIN, 0};
+      ASSERT_EQ(poll_one(p, 60'000), 1);  // at once, by its byte: its minute-long timeout stays
+      char c;
+      ASSERT_EQ(::read(fds[0], &c, 1), 1);
+      most = std::max(most, loop.stats().timers);
+    }
+    const auto t = clock.now() + 5ms;
+    clock.sleep_until(t);  // the loop still keeps time with the heap pruned under it
+    EXPECT_GE(clock.now(), t);
+  });
+  EXPECT_GT(most, 0u);
+  EXPECT_LE(most, 65u);  // without the pruning: 500
+  ::close(fds[0]);
+  ::close(fds[1]);
 }
 
 TEST(FiberLoop, ATasksExceptionReachesTheCallerAndTheLoopGoesOn) {
