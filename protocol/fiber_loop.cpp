@@ -224,49 +224,38 @@ void FiberLoop::Impl::take_posted() {
 }
 
 void FiberLoop::Impl::spawn(std::unique_ptr<Fiber> f) {
-  {  // everything that may throw comes before the fiber is put in its slot
-    if (free_slots.empty()) {
-      slots.emplace_back();
-      f->slot = static_cast<std::uint32_t>(slots.size() - 1);
-    } else {
-      f->slot = free_slots.back();
-      free_slots.pop_back();
-    }
-    struct GiveBack {  // the slot, if the fiber cannot be made
-      Impl* self;
-      std::uint32_t slot;
-      bool keep = false;
-      ~GiveBack() {
-        if (!keep) self->free_slots.push_back(slot);
-      }
-    } give_back{this, f->slot};
-    Fiber* p = f.get();
-    p->self = ctx::fiber{std::allocator_arg, RecordingStack{ctx::protected_fixedsize_stack{stack_bytes}, p},
-                         [this, p](ctx::fiber&& back) {
+  // What may throw (the stack, room in the vectors) comes first; the slot is taken last.
+  Fiber* p = f.get();
+  p->self = ctx::fiber{std::allocator_arg, RecordingStack{ctx::protected_fixedsize_stack{stack_bytes}, p},
+                       [this, p](ctx::fiber&& back) {
 #ifdef NXTLOOP_ASAN_FIBERS
-                           __sanitizer_finish_switch_fiber(nullptr, &loop_stack_bottom, &loop_stack_size);
+                         __sanitizer_finish_switch_fiber(nullptr, &loop_stack_bottom, &loop_stack_size);
 #endif
-                           p->back = std::move(back);
-                           try {
-                             (*p->task)();
-                           } catch (...) {
-                             p->error = std::current_exception();
-                           }
-                           p->finished = true;
+                         p->back = std::move(back);
+                         try {
+                           (*p->task)();
+                         } catch (...) {
+                           p->error = std::current_exception();
+                         }
+                         p->finished = true;
 #ifdef NXTLOOP_ASAN_FIBERS
-                           // The last switch out: the fiber's fake stack goes with it.
-                           __sanitizer_start_switch_fiber(nullptr, loop_stack_bottom, loop_stack_size);
+                         // The last switch out: the fiber's fake stack goes with it.
+                         __sanitizer_start_switch_fiber(nullptr, loop_stack_bottom, loop_stack_size);
 #endif
-                           return std::move(p->back);
-                         }};
-    ready.reserve(ready.size() + 1);
-    slots[p->slot] = std::move(f);
-    give_back.keep = true;
-    ++live;
-    fibers.store(live, std::memory_order_relaxed);
-    spawned.fetch_add(1, std::memory_order_relaxed);
-    ready.push_back(p);
+                         return std::move(p->back);
+                       }};
+  ready.reserve(ready.size() + 1);
+  if (free_slots.empty()) {
+    slots.emplace_back();
+    free_slots.push_back(static_cast<std::uint32_t>(slots.size() - 1));
   }
+  p->slot = free_slots.back();
+  free_slots.pop_back();
+  slots[p->slot] = std::move(f);
+  ++live;
+  fibers.store(live, std::memory_order_relaxed);
+  spawned.fetch_add(1, std::memory_order_relaxed);
+  ready.push_back(p);
 }
 
 void FiberLoop::Impl::resume(Fiber* f) {

@@ -236,27 +236,25 @@ void TelemetryWriter::run() {
 
 bool TelemetryWriter::drain_batch(bool last) {
   TelemetryRow row;
-  {
-    bool any = false;
-    while (ring_.try_pop(row)) {
-      any = true;
-      if (keep_rows_) rows_.push_back(row);
-      if (!csv_path_.empty()) {
-        if (pending_.size() < kMaxPendingBytes) {
-          pending_ += format_row(row);
-          pending_ += '\n';
-          ++pending_rows_;
-        } else {
-          rows_lost_.fetch_add(1, std::memory_order_relaxed);
-        }
+  bool any = false;
+  while (ring_.try_pop(row)) {
+    any = true;
+    if (keep_rows_) rows_.push_back(row);
+    if (!csv_path_.empty()) {
+      if (pending_.size() < kMaxPendingBytes) {
+        pending_ += format_row(row);
+        pending_ += '\n';
+        ++pending_rows_;
+      } else {
+        rows_lost_.fetch_add(1, std::memory_order_relaxed);
       }
-      if (progress_) progress_(row);
     }
-    if (any || last) flush_csv(last);
-    if (any) wakeups_.fetch_add(1, std::memory_order_relaxed);
-    if (any && wake_policy_) set_wake_interval(wake_policy_());
-    return any;
+    if (progress_) progress_(row);
   }
+  if (any || last) flush_csv(last);
+  if (any) wakeups_.fetch_add(1, std::memory_order_relaxed);
+  if (any && wake_policy_) set_wake_interval(wake_policy_());
+  return any;
 }
 
 const std::vector<TelemetryRow>& TelemetryWriter::finish() {

@@ -367,24 +367,30 @@ TEST(ClassroomApi, TheControllerIsShownAndSetWithTheSameChecks) {
   }));
 }
 
+// Appends a chunk of a Server-Sent Event stream to buffer and hands each whole "data:" event
+// to on_event as JSON (other events, comments and keep-alives, are passed over).
+template <class OnEvent>
+void for_each_event(std::string& buffer, const char* data, std::size_t n, OnEvent on_event) {
+  buffer.append(data, n);
+  std::size_t at = 0;
+  while ((at = buffer.find("\n\n")) != std::string::npos) {
+    const auto event = buffer.substr(0, at);
+    buffer.erase(0, at + 2);
+    if (event.rfind("data: ", 0) == 0) on_event(json::parse(event.substr(6), nullptr, false));
+  }
+}
+
 TEST(ClassroomApi, TelemetryStreamsAsServerSentEventsEverySample) {
   Classroom c;
   int events = 0;
   std::vector<std::uint64_t> cycles;
   std::string buffer;
   auto res = c.client->Get("/api/robots/r1/telemetry", [&](const char* data, std::size_t n) {
-    buffer.append(data, n);
-    std::size_t at = 0;
-    while ((at = buffer.find("\n\n")) != std::string::npos) {
-      const auto event = buffer.substr(0, at);
-      buffer.erase(0, at + 2);
-      if (event.rfind("data: ", 0) == 0) {
-        const auto j = json::parse(event.substr(6), nullptr, false);
-        EXPECT_TRUE(j.contains("error_deg") && j.contains("state") && j.contains("unix_s"));
-        cycles.push_back(j.value("cycle", std::uint64_t{0}));
-        ++events;
-      }
-    }
+    for_each_event(buffer, data, n, [&](const json& j) {
+      EXPECT_TRUE(j.contains("error_deg") && j.contains("state") && j.contains("unix_s"));
+      cycles.push_back(j.value("cycle", std::uint64_t{0}));
+      ++events;
+    });
     return events < 40;  // then hang up
   });
   EXPECT_GE(events, 40);
@@ -398,15 +404,9 @@ TEST(ClassroomApi, OneStreamCarriesEveryRobotsSamples) {
   std::map<std::string, std::vector<std::uint64_t>> cycles;
   std::string buffer;
   auto res = c.client->Get("/api/telemetry", [&](const char* data, std::size_t n) {
-    buffer.append(data, n);
-    std::size_t at = 0;
-    while ((at = buffer.find("\n\n")) != std::string::npos) {
-      const auto event = buffer.substr(0, at);
-      buffer.erase(0, at + 2);
-      if (event.rfind("data: ", 0) != 0) continue;
-      const auto j = json::parse(event.substr(6), nullptr, false);
+    for_each_event(buffer, data, n, [&](const json& j) {
       cycles[j.value("robot", std::string{})].push_back(j.value("cycle", std::uint64_t{0}));
-    }
+    });
     return cycles["r1"].size() < 20 || cycles["r3"].size() < 20;
   });
   EXPECT_GE(cycles["r1"].size(), 20u);
