@@ -10,18 +10,25 @@ every --poll-ms (0: never). Measured over that window:
 - cycles, late cycles and the lateness histogram (differences of /metrics);
 - RSS at the start and the end, and per robot.
 
-Then, unless --no-floor, the bare timer beside it: build/bench/syscall_floor sleepers with
-N threads at the same rate, two waits a cycle (an emulated robot's cycle waits for its
-deadline and for its reply), for the same time: its lateness histogram in the same
-buckets, and its CPU.
+The bare timer, to tell the machine's lateness from the daemon's (--floor):
+
+- beside (the default): build/bench/syscall_floor sleepers with --floor-threads threads
+  (16: one a phase of the deadline grid) at the same rate, two waits a cycle, run in the
+  same window as the daemon, so that both see the same stalls of the machine;
+- after: the same with N threads (one a robot: what a thread per robot would see), run
+  after the daemon has stopped;
+- none.
+
+With robot_loop "fibers" it also gives the fiber loop's wake-ups a robot cycle, the
+lateness of the loop thread's own timer wake-ups (/metrics
+nxtloop_fiber_loop_timer_lateness_ms: a bare timer on the loop's thread, in the same run),
+the telemetry drain's wake-ups a second, and with --strace-seconds the system calls a
+robot cycle (strace -f -c, in a window after the measured one: strace slows what it
+traces).
 
 Usage: bench/classroom_load.py BUILD_DIR [--robots 8 32 64] [--rate 20 100] [--seconds 60]
-                               [--poll-ms 100] [--no-floor] [--robot-loop fibers threads]
-                               [--strace-seconds 5]
-
-With robot_loop "fibers" it also gives the fiber loop's wake-ups a robot cycle and the
-telemetry drain's a second (/metrics), and with --strace-seconds the system calls a robot
-cycle (strace -f -c, in a window after the measured one: strace slows what it traces).
+                               [--poll-ms 100] [--floor beside|after|none] [--floor-threads 16]
+                               [--robot-loop fibers threads] [--strace-seconds 5]
 """
 import argparse
 import json
@@ -38,15 +45,6 @@ import urllib.request
 BUCKETS = ["0.5", "1", "2", "5", "10", "20", "50", "100", "+Inf"]
 
 
-
-
-
-
-
-
-
-
-
 def metrics(base):
     text = urllib.request.urlopen(base + "/metrics").read().decode()
 
@@ -59,12 +57,17 @@ def metrics(base):
             rf'^nxtloop_cycle_lateness_ms_bucket{{robot="[^"]*",le="{re.escape(le)}"}} (\S+)$', text, re.M)))
     # cumulative -> per bucket
     per = [hist[0]] + [hist[i] - hist[i - 1] for i in range(1, len(hist))]
+    loop_hist = []
+    for le in BUCKETS:
+        m = re.search(rf'^nxtloop_fiber_loop_timer_lateness_ms_bucket{{le="{re.escape(le)}"}} (\S+)$', text, re.M)
+        loop_hist.append(float(m.group(1)) if m else 0.0)
+    loop_per = [loop_hist[0]] + [loop_hist[i] - loop_hist[i - 1] for i in range(1, len(loop_hist))]
 
     def plain(name):  # a metric without labels (robot_loop "fibers" only)
         m = re.search(rf"^nxtloop_{name} (\S+)$", text, re.M)
         return float(m.group(1)) if m else None
 
-    return {"cycles": total("cycles_total"), "late": total("late_cycles_total"), "hist": per,
+    return {"cycles": total("cycles_total"), "late": total("late_cycles_total"), "hist": per, "loop_hist": loop_per,
             "loop_wakeups": plain("fiber_loop_wakeups_total"), "drain_wakeups": plain("telemetry_drain_wakeups_total")}
 
 
@@ -91,7 +94,23 @@ def fmt_hist(per):
     return ", ".join(f"{n} ms {int(c)}" for n, c in zip(names, per))
 
 
-def run(build, robots, rate, seconds, poll_ms, floor, robot_loop, strace_seconds, loop_threads=1):
+def over(per, limit_ms):
+    """The counts of a histogram (per bucket) in the buckets above limit_ms (a bucket bound)."""
+    lower = [0.0] + [float(b) for b in BUCKETS[:-1]]  # each bucket's lower bound
+    return sum(c for lo, c in zip(lower, per) if lo >= limit_ms)
+
+
+def floor_cmd(build, threads, rate, seconds):
+    return [os.path.join(build, "bench", "syscall_floor"), "sleepers", "--threads", str(threads), "--rate", f"{rate:g}",
+            "--seconds", f"{seconds:g}", "--sleeps", "2"]
+
+
+def print_floor(out, label):
+    for line in out.splitlines():
+        print(f"  {label} " + line, flush=True)
+
+
+def run(build, robots, rate, seconds, poll_ms, floor, floor_threads, robot_loop, strace_seconds, loop_threads=1):
     with tempfile.TemporaryDirectory() as tmp:
         cfg = os.path.join(tmp, "load.toml")
         with open(cfg, "w") as f:
@@ -102,11 +121,14 @@ def run(build, robots, rate, seconds, poll_ms, floor, robot_loop, strace_seconds
                         f"rate_hz = {rate}\nseed = {i + 1}\n")
         d = subprocess.Popen([os.path.join(build, "daemon", "nxtloopd"), "--config", cfg, "--log-level", "warn"],
                              stdout=subprocess.PIPE, text=True)
+        beside = None
         try:
             port = int(d.stdout.readline().split(":")[2].split("/")[0])
             base = f"http://127.0.0.1:{port}"
             time.sleep(3)  # connect and start; the writers publish once a second
             t0, c0, m0, s0, k0 = time.time(), cpu_seconds(d.pid), rss_mb(d.pid), switches(d.pid), metrics(base)
+            beside = subprocess.Popen(floor_cmd(build, floor_threads, rate, seconds), stdout=subprocess.PIPE,
+                                      text=True) if floor == "beside" else None
             polls = 0
             next_report = t0 + 60
             while time.time() - t0 < seconds:
@@ -128,8 +150,17 @@ def run(build, robots, rate, seconds, poll_ms, floor, robot_loop, strace_seconds
                   f"of a core, {1e6 * cpu / n:.1f} us a robot cycle; switches {(s1[0] - s0[0]) / n:.2f} voluntary, "
                   f"{(s1[1] - s0[1]) / n:.2f} involuntary a cycle; RSS {m0:.1f} MB -> {m1:.1f} MB "
                   f"({1024 * m1 / robots:.0f} KB a robot)", flush=True)
-            print(f"  lateness       {fmt_hist(hist)}; late (over 10 % of the period) {late:.0f} of {cycles:.0f}",
-                  flush=True)
+            limit = 100 / rate  # ms: late is over 10 % of the period
+            print(f"  lateness       {fmt_hist(hist)}; late (over 10 % of the period) {late:.0f} of {cycles:.0f} "
+                  f"({100 * late / n:.3f} %)", flush=True)
+            loop_hist = [b - a for a, b in zip(k0["loop_hist"], k1["loop_hist"])]
+            if sum(loop_hist) > 0:
+                print(f"  loop's timer   {fmt_hist(loop_hist)}; over {limit:g} ms {over(loop_hist, limit):.0f} of "
+                      f"{sum(loop_hist):.0f} ({100 * over(loop_hist, limit) / sum(loop_hist):.3f} %): the loop "
+                      f"thread's own timed wake-ups", flush=True)
+            if beside is not None:
+                print_floor(beside.communicate()[0], "beside:")
+                beside = None
             if k1["loop_wakeups"] is not None:
                 print(f"  wake-ups       fiber loop {(k1['loop_wakeups'] - k0['loop_wakeups']) / n:.3f} a robot cycle, "
                       f"telemetry drain {(k1['drain_wakeups'] - k0['drain_wakeups']) / elapsed:.1f} a second", flush=True)
@@ -143,14 +174,14 @@ def run(build, robots, rate, seconds, poll_ms, floor, robot_loop, strace_seconds
                           f"(strace -f -c over {strace_seconds:g} s, after the window above: strace slows the process)",
                           flush=True)
         finally:
+            if beside is not None:
+                beside.kill()
+                beside.wait()
             d.terminate()
             d.wait(10)
-    if floor:
-        out = subprocess.run([os.path.join(build, "bench", "syscall_floor"), "sleepers", "--threads", str(robots),
-                              "--rate", f"{rate:g}", "--seconds", f"{seconds:g}", "--sleeps", "2"],
-                             stdout=subprocess.PIPE, text=True, check=True).stdout
-        for line in out.splitlines():
-            print("  " + line, flush=True)
+    if floor == "after":
+        print_floor(subprocess.run(floor_cmd(build, robots, rate, seconds), stdout=subprocess.PIPE, text=True,
+                                   check=True).stdout, "after:")
 
 
 def main():
@@ -162,19 +193,23 @@ def main():
     ap.add_argument("--loop-threads", type=int, default=1, help="[server] robot_loop_threads (fibers)")
     ap.add_argument("--seconds", type=float, default=60)
     ap.add_argument("--poll-ms", type=float, default=100, help="GET /api/robots every this many ms (0: never)")
-    ap.add_argument("--no-floor", action="store_true", help="skip the bare timer run")
+    ap.add_argument("--floor", choices=["beside", "after", "none"], default="beside",
+                    help="the bare timer: in the same window with --floor-threads threads (beside), "
+                         "after the daemon with a thread a robot (after), or not")
+    ap.add_argument("--floor-threads", type=int, default=16, help="threads of the bare timer beside the daemon")
     ap.add_argument("--robot-loop", nargs="+", default=["fibers"], choices=["fibers", "threads"],
                     help="[server] robot_loop: each in turn, for each number of robots")
     a = ap.parse_args()
     print(f"date {time.strftime('%Y-%m-%d %H:%M')}, {os.cpu_count()} cores; bench/classroom_load.py {a.build} "
           f"--robots {' '.join(map(str, a.robots))} --rate {' '.join(f'{r:g}' for r in a.rate)} --seconds {a.seconds:g} "
-          f"--poll-ms {a.poll_ms:g} --robot-loop {' '.join(a.robot_loop)} --strace-seconds {a.strace_seconds:g} "
+          f"--poll-ms {a.poll_ms:g} --floor {a.floor} --floor-threads {a.floor_threads} --robot-loop {' '.join(a.robot_loop)} --strace-seconds {a.strace_seconds:g} "
           f"--loop-threads {a.loop_threads}")
     for rate in a.rate:
         for n in a.robots:
             for i, mode in enumerate(a.robot_loop):
-                run(a.build, n, rate, a.seconds, a.poll_ms, not a.no_floor and i == len(a.robot_loop) - 1, mode,
-                    a.strace_seconds, a.loop_threads)
+                last = i == len(a.robot_loop) - 1
+                floor = a.floor if a.floor == "beside" or last else "none"
+                run(a.build, n, rate, a.seconds, a.poll_ms, floor, a.floor_threads, mode, a.strace_seconds, a.loop_threads)
 
 
 if __name__ == "__main__":

@@ -39,6 +39,7 @@
 #include <thread>
 #include <vector>
 
+#include "protocol/clock.hpp"
 #include "protocol/codec.hpp"
 #include "protocol/commands.hpp"
 #include "protocol/framing.hpp"
@@ -178,9 +179,7 @@ int sleepers_mode(int argc, char** argv) {
     std::fprintf(stderr, "syscall_floor sleepers: --threads >= 1, --rate > 0, --seconds > 0, --sleeps >= 1\n");
     return 2;
   }
-  // The buckets of nxtloopd's lateness histogram (RobotMetrics::kBuckets), in ms.
-  constexpr std::array<double, 8> kBuckets{0.5, 1, 2, 5, 10, 20, 50, 100};
-  std::vector<std::array<std::uint64_t, 9>> hist(static_cast<std::size_t>(threads));
+  std::vector<std::array<std::uint64_t, kLatenessBucketsMs.size() + 1>> hist(static_cast<std::size_t>(threads));
   std::vector<double> worst(static_cast<std::size_t>(threads), 0.0);
   std::vector<std::uint64_t> late_cycles(static_cast<std::size_t>(threads), 0);  // over 10 % of the period
   const long period_ns = static_cast<long>(1e9 / rate);
@@ -202,9 +201,7 @@ int sleepers_mode(int argc, char** argv) {
         timespec woke{};
         clock_gettime(CLOCK_MONOTONIC, &woke);
         const double late = ms_between(deadline, woke);
-        std::size_t b = 0;
-        while (b < kBuckets.size() && late > kBuckets[b]) ++b;
-        ++h[b];
+        ++h[lateness_bucket(late)];
         worst[static_cast<std::size_t>(i)] = std::max(worst[static_cast<std::size_t>(i)], late);
         if (late > 100.0 / rate) ++late_cycles[static_cast<std::size_t>(i)];  // ms against 10 % of the period
         for (int s = 1; s < sleeps; ++s) {
@@ -218,7 +215,7 @@ int sleepers_mode(int argc, char** argv) {
   const Cost from = cost_now();
   for (auto& t : pool) t.join();
   const Cost to = cost_now();
-  std::array<std::uint64_t, 9> total{};
+  std::array<std::uint64_t, kLatenessBucketsMs.size() + 1> total{};
   for (const auto& h : hist)
     for (std::size_t b = 0; b < total.size(); ++b) total[b] += h[b];
   const double n = static_cast<double>(threads) * static_cast<double>(cycles);
@@ -227,8 +224,10 @@ int sleepers_mode(int argc, char** argv) {
               threads, rate, sleeps, seconds, 100.0 * (to.cpu_s - from.cpu_s) / seconds,
               1e6 * (to.cpu_s - from.cpu_s) / n, static_cast<double>(to.vcsw - from.vcsw) / n);
   std::printf("bare lateness    ");
-  const char* names[9] = {"<=0.5", "<=1", "<=2", "<=5", "<=10", "<=20", "<=50", "<=100", ">100"};
-  for (std::size_t b = 0; b < total.size(); ++b) std::printf("%s ms %llu%s", names[b], static_cast<unsigned long long>(total[b]), b + 1 < total.size() ? ", " : "");
+  for (std::size_t b = 0; b < total.size(); ++b) {
+    if (b < kLatenessBucketsMs.size()) std::printf("<=%g ms %llu, ", kLatenessBucketsMs[b], static_cast<unsigned long long>(total[b]));
+    else std::printf(">%g ms %llu", kLatenessBucketsMs.back(), static_cast<unsigned long long>(total[b]));
+  }
   unsigned long long late = 0;
   for (auto l : late_cycles) late += l;
   std::printf("; worst %.3f ms; late (over 10 %% of the period) %llu of %.0f\n",

@@ -119,6 +119,7 @@ struct FiberLoop::Impl {
   std::uint64_t wait_counter = 0;  // Fiber::gen
   bool use_pwait2 = true;
   std::vector<Fiber*> ready, running;
+  std::vector<std::size_t> scan;  // the coalescing pass's nodes to visit (kept: no allocation a wake-up)
   std::uint64_t live = 0;
   Fiber* current = nullptr;
   // The loop thread's stack, for the annotations of a switch back to it.
@@ -126,6 +127,8 @@ struct FiberLoop::Impl {
   std::size_t loop_stack_size = 0;
 
   std::atomic<std::uint64_t> wakeups{0}, resumes{0}, fibers{0}, spawned{0}, timer_count{0};
+  std::array<std::atomic<std::uint64_t>, kLatenessBucketsMs.size() + 1> timer_lateness{};
+  std::atomic<std::uint64_t> timer_lateness_sum_ns{0};
 
   void main();
   void take_posted();
@@ -180,9 +183,13 @@ FiberLoop::~FiberLoop() {
 }
 
 FiberLoop::Stats FiberLoop::stats() const noexcept {
-  return {impl_->wakeups.load(std::memory_order_relaxed), impl_->resumes.load(std::memory_order_relaxed),
+  Stats s{impl_->wakeups.load(std::memory_order_relaxed), impl_->resumes.load(std::memory_order_relaxed),
           impl_->fibers.load(std::memory_order_relaxed), impl_->spawned.load(std::memory_order_relaxed),
           impl_->timer_count.load(std::memory_order_relaxed)};
+  for (std::size_t b = 0; b < s.timer_lateness.size(); ++b)
+    s.timer_lateness[b] = impl_->timer_lateness[b].load(std::memory_order_relaxed);
+  s.timer_lateness_sum_ns = impl_->timer_lateness_sum_ns.load(std::memory_order_relaxed);
+  return s;
 }
 
 void FiberLoop::run(const std::function<void()>& task) {
@@ -325,21 +332,35 @@ void FiberLoop::Impl::wait_for_events() {
   timer_count.store(timers.size(), std::memory_order_relaxed);
   timespec ts{};
   const timespec* timeout = nullptr;
+  Clock::time_point wake_at{};
+  bool timed_sleep = false;  // a timeout still ahead: the wake-up's lateness is the timer's
   if (!timers.empty()) {
     // The wake-up is put off (by kCoalesceWindow at most) to the last wait due within the
     // window of the first: the replies of robots that started together come back spread by
     // the time each took to send, tens of microseconds apart, and are taken on one wake-up.
-    auto wake_at = timers.front().at;
+    // Only the heap's nodes due within the window are visited: a node due after it has no
+    // descendant due before (the heap's order), so a wake-up reads the waits it takes and
+    // their children, not every wait outstanding (a full pass was 6 % of nxtloopd's CPU at
+    // 256 robots).
+    wake_at = timers.front().at;
     const auto window_end = wake_at + kCoalesceWindow;
-    for (const Timer& t : timers) {
-      if (t.at <= wake_at || t.at > window_end) continue;
-      if (live_timer(t)) wake_at = t.at;
+    scan.clear();
+    scan.push_back(0);
+    while (!scan.empty()) {
+      const std::size_t i = scan.back();
+      scan.pop_back();
+      const Timer& t = timers[i];
+      if (t.at > window_end) continue;
+      if (t.at > wake_at && live_timer(t)) wake_at = t.at;
+      if (2 * i + 1 < timers.size()) scan.push_back(2 * i + 1);
+      if (2 * i + 2 < timers.size()) scan.push_back(2 * i + 2);
     }
     const auto left = wake_at - std::chrono::steady_clock::now();
     const auto ns = std::max<std::int64_t>(0, std::chrono::duration_cast<std::chrono::nanoseconds>(left).count());
     ts.tv_sec = static_cast<time_t>(ns / 1'000'000'000);
     ts.tv_nsec = static_cast<long>(ns % 1'000'000'000);
     timeout = &ts;
+    timed_sleep = ns > 0;
   }
   epoll_event events[64];
   int n = use_pwait2 ? ::epoll_pwait2(epoll_fd, events, 64, timeout, nullptr) : -1;
@@ -353,6 +374,12 @@ void FiberLoop::Impl::wait_for_events() {
     n = ::epoll_wait(epoll_fd, events, 64, ms);
   }
   wakeups.fetch_add(1, std::memory_order_relaxed);
+  if (n == 0 && timed_sleep) {
+    const auto late = std::max<std::int64_t>(0, std::chrono::duration_cast<std::chrono::nanoseconds>(
+                                                    std::chrono::steady_clock::now() - wake_at).count());
+    timer_lateness[lateness_bucket(static_cast<double>(late) * 1e-6)].fetch_add(1, std::memory_order_relaxed);
+    timer_lateness_sum_ns.fetch_add(static_cast<std::uint64_t>(late), std::memory_order_relaxed);
+  }
   for (int i = 0; i < n; ++i) {
     const auto key = events[i].data.u64;
     if (key == kEventFdKey) {

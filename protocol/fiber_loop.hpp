@@ -26,6 +26,7 @@
 
 #include <poll.h>
 
+#include <array>
 #include <atomic>
 #include <cstdint>
 #include <functional>
@@ -57,6 +58,12 @@ class FiberLoop {
     std::uint64_t fibers = 0;   // running now
     std::uint64_t spawned = 0;  // since the start
     std::uint64_t timers = 0;   // in the loop's heap at its last wait, stale ones included
+    // The wake-ups its timeout ended (no descriptor ready), by how late the thread got back
+    // past the instant it asked for, in the buckets of kLatenessBucketsMs (clock.hpp), and
+    // their sum in ns: the bare timer's lateness, measured on the loop's own thread in the
+    // same run as the robots' (a cycle later than this was made late by the loop's work).
+    std::array<std::uint64_t, kLatenessBucketsMs.size() + 1> timer_lateness{};
+    std::uint64_t timer_lateness_sum_ns = 0;
   };
   Stats stats() const noexcept;
 

@@ -2,11 +2,32 @@
 #include "daemon/loop/deadline_grid.hpp"
 
 #include <algorithm>
+#include <array>
 
 namespace nxtloop::daemon {
 
+namespace {
+
+// Phase numbers bit-reversed (0, 8, 4, 12, 2, 10, ...): however many phases are taken, they
+// are spread evenly over the period, so that one phase's replies and the next phase's
+// deadlines do not fall together.
+constexpr std::array<std::uint32_t, DeadlineGrid::kPhases> spread_order() {
+  std::array<std::uint32_t, DeadlineGrid::kPhases> order{};
+  for (std::uint32_t i = 0; i < DeadlineGrid::kPhases; ++i) {
+    std::uint32_t r = 0;
+    for (std::uint32_t bit = 1, mirror = DeadlineGrid::kPhases / 2; bit < DeadlineGrid::kPhases; bit <<= 1, mirror >>= 1)
+      if (i & bit) r |= mirror;
+    order[i] = r;
+  }
+  return order;
+}
+constexpr auto kSpreadOrder = spread_order();
+static_assert(kSpreadOrder[1] == 8 && kSpreadOrder[2] == 4 && kSpreadOrder[3] == 12 && kSpreadOrder[15] == 15);
+
+}  // namespace
+
 std::uint32_t DeadlineGrid::capacity(Clock::duration period) noexcept {
-  const auto budget = period / 20;
+  const auto budget = std::min<Clock::duration>(period / 20, kPhaseBudget);
   return static_cast<std::uint32_t>(std::max<Clock::duration::rep>(1, budget / kRobotCycleCost));
 }
 
@@ -17,10 +38,22 @@ DeadlineGrid::Clock::time_point DeadlineGrid::join(Clock::time_point now, Clock:
     std::lock_guard lock{mutex_};
     auto& counts = phases_[period.count()];
     const auto room = capacity(period);
-    const auto first_with_room = std::find_if(counts.begin(), counts.end(), [&](std::uint32_t c) { return c < room; });
-    const auto chosen = first_with_room != counts.end() ? first_with_room : std::min_element(counts.begin(), counts.end());
-    phase = static_cast<std::uint32_t>(chosen - counts.begin());
-    ++*chosen;
+    // The first phase with room in spread order, else the least loaded (the first of them
+    // in that order).
+    const std::uint32_t* chosen = nullptr;
+    for (const std::uint32_t candidate : kSpreadOrder) {
+      if (counts[candidate] < room) {
+        phase = candidate;
+        chosen = &counts[candidate];
+        break;
+      }
+    }
+    if (chosen == nullptr) {
+      phase = kSpreadOrder[0];
+      for (const std::uint32_t candidate : kSpreadOrder)
+        if (counts[candidate] < counts[phase]) phase = candidate;
+    }
+    ++counts[phase];
   }
   place = Place{period, phase, true};
   // The phase's deadlines: epoch + offset + k * period; the first not before now.

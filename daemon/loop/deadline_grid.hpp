@@ -6,10 +6,19 @@
 // (protocol/fiber_loop.hpp), one after another, and their replies come back close enough
 // together to be taken on the next.
 //
-// A phase holds as many robots as run, one after another, in a twentieth of the period at
-// kRobotCycleCost each (half of what makes a cycle late, a tenth of the period: the last of
-// the phase starts that much after its deadline); the first phase with room is taken, and
-// when all are full the least loaded. At 20 Hz a phase holds 100 robots, at 100 Hz 20.
+// A phase holds as many robots as run, one after another, in kPhaseBudget (half a
+// millisecond) at kRobotCycleCost each, or in a twentieth of the period if that is shorter
+// (half of what makes a cycle late, a tenth of the period): the last robot of a phase starts
+// that much after its deadline. The first phase with room is taken, in the order 0, 8, 4,
+// 12, 2, 10, ... (bit-reversed: the phases taken are spread evenly over the period, so
+// that one phase's replies do not fall on the next one's deadlines), and when all are full
+// the least loaded. A phase holds 20 robots at 20 Hz and at 100 Hz, 10 at 200 Hz.
+//
+// The budget trades wake-ups for lateness. One phase of 100 robots at 20 Hz (a twentieth of
+// the period) cost the fewest wake-ups, but its last robots started 2 ms late, and a stall
+// of the machine of 3 ms made them late (over a tenth of the period): 0.41 % of the cycles
+// of 256 robots were late against 0.22 % of a bare timer's beside them. At half a
+// millisecond, 0.13 % against 0.17 % (bench/README.md "The deadline grid's phases").
 #pragma once
 
 #include <array>
@@ -29,6 +38,8 @@ class DeadlineGrid {
   // What one robot's cycle costs the loop's thread, whole (bench/README.md "nxtloopd": 20 to
   // 45 us a robot cycle measured on a 2-core VM): sizes the phases.
   static constexpr Clock::duration kRobotCycleCost = std::chrono::microseconds{25};
+  // How long the robots of one phase take to start, one after another, at most.
+  static constexpr Clock::duration kPhaseBudget = std::chrono::microseconds{500};
 
   explicit DeadlineGrid(Clock::time_point epoch) : epoch_(epoch) {}
 

@@ -42,6 +42,8 @@ protocol::FiberLoop::Stats RobotRuntime::stats() const {
     const auto s = l->stats();
     sum.wakeups += s.wakeups, sum.resumes += s.resumes, sum.fibers += s.fibers, sum.spawned += s.spawned,
         sum.timers += s.timers;
+    for (std::size_t b = 0; b < sum.timer_lateness.size(); ++b) sum.timer_lateness[b] += s.timer_lateness[b];
+    sum.timer_lateness_sum_ns += s.timer_lateness_sum_ns;
   }
   return sum;
 }
@@ -250,7 +252,7 @@ void ClassroomRobot::run() {
         metrics_.skipped_deadlines += row.skipped;
         if (row.fresh == 0) ++metrics_.stale_samples;
         if (row.lost_reply) ++metrics_.lost_replies;
-        ++metrics_.buckets[RobotMetrics::bucket_of(row.late_ms)];
+        ++metrics_.buckets[protocol::lateness_bucket(row.late_ms)];
         metrics_.lateness_sum_ms = metrics_.lateness_sum_ms + row.late_ms;
         std::lock_guard lock{mutex_};
         // Late as run_experiment counts it (its report has the count only when the run

@@ -68,14 +68,8 @@ struct RobotMetrics {
   std::atomic<std::uint64_t> skipped_deadlines{0}, stale_samples{0};
   // Replies lost or garbled (each costing its cycle); runs that failed with the brick answering.
   std::atomic<std::uint64_t> lost_replies{0}, faulted_runs{0};
-  // Lateness histogram, upper bounds in ms: 0.5, 1, 2, 5, 10, 20, 50, 100, +Inf.
-  static constexpr double kBuckets[] = {0.5, 1, 2, 5, 10, 20, 50, 100};
-  std::atomic<std::uint64_t> buckets[9]{};
-  static constexpr std::size_t bucket_of(double late_ms) noexcept {
-    std::size_t b = 0;
-    while (b < std::size(kBuckets) && late_ms > kBuckets[b]) ++b;
-    return b;
-  }
+  // Lateness histogram: protocol::kLatenessBucketsMs, then +Inf.
+  std::atomic<std::uint64_t> buckets[protocol::kLatenessBucketsMs.size() + 1]{};
   std::atomic<double> lateness_sum_ms{0.0};
   // The telemetry file: times it stopped (full disk, log_dir gone), rows it never got,
   // and whether it is being written now.

@@ -25,6 +25,11 @@ using nlohmann::json;
 
 namespace {
 
+// A lateness histogram's bucket bound as Prometheus writes it ("0.5", ..., "+Inf").
+std::string bucket_label(std::size_t b) {
+  return b < protocol::kLatenessBucketsMs.size() ? fmt::format("{}", protocol::kLatenessBucketsMs[b]) : "+Inf";
+}
+
 void error(httplib::Response& res, int status, const std::string& message) {
   res.status = status;
   // The message may quote the request's bytes (a parse error's token): invalid UTF-8 replaced.
@@ -91,13 +96,6 @@ ClassroomRobot* HttpApi::robot_or_404(const httplib::Request& req, httplib::Resp
   if (r == nullptr) error(res, 404, fmt::format("no robot named '{}'", std::string{req.matches[1]}));
   return r;
 }
-
-namespace {
-
-// A robot's rows as Server-Sent Events, polled by the server's loop (at most 20 a second):
-// the newest row if there is one since the last poll, a comment every second otherwise
-// (so that a client that has gone is found out).
-}  // namespace
 
 // Each row of a robot as an SSE event, serialised once whatever the number of streams that
 // send it (256 streams of a 100 Hz robot would otherwise each serialise 100 rows a second).
@@ -358,7 +356,7 @@ HttpApi::HttpApi(const ServerSettings& settings, std::vector<std::unique_ptr<Cla
       std::uint64_t cumulative = 0;
       for (std::size_t b = 0; b < std::size(r->metrics().buckets); ++b) {
         cumulative += r->metrics().buckets[b].load();
-        const std::string le = b < std::size(RobotMetrics::kBuckets) ? fmt::format("{}", RobotMetrics::kBuckets[b]) : "+Inf";
+        const std::string le = bucket_label(b);
         out += fmt::format("nxtloop_cycle_lateness_ms_bucket{{robot=\"{}\",le=\"{}\"}} {}\n", r->name(), le, cumulative);
       }
       out += fmt::format("nxtloop_cycle_lateness_ms_sum{{robot=\"{}\"}} {}\n", r->name(), r->metrics().lateness_sum_ms.load());
@@ -372,6 +370,15 @@ HttpApi::HttpApi(const ServerSettings& settings, std::vector<std::unique_ptr<Cla
       out += fmt::format("nxtloop_fiber_loop_wakeups_total {}\n", loop.wakeups);
       family("fiber_loop_fibers", "gauge", "Robots' runs on the fiber loops now.");
       out += fmt::format("nxtloop_fiber_loop_fibers {}\n", loop.fibers);
+      family("fiber_loop_timer_lateness_ms", "histogram",
+             "How late the fiber loops' thread woke past the instant it slept to, in milliseconds (the bare timer).");
+      std::uint64_t cumulative = 0;
+      for (std::size_t b = 0; b < loop.timer_lateness.size(); ++b) {
+        cumulative += loop.timer_lateness[b];
+        out += fmt::format("nxtloop_fiber_loop_timer_lateness_ms_bucket{{le=\"{}\"}} {}\n", bucket_label(b), cumulative);
+      }
+      out += fmt::format("nxtloop_fiber_loop_timer_lateness_ms_sum {}\n", 1e-6 * static_cast<double>(loop.timer_lateness_sum_ns));
+      out += fmt::format("nxtloop_fiber_loop_timer_lateness_ms_count {}\n", cumulative);
       family("telemetry_drain_wakeups_total", "counter", "Wake-ups of the thread that writes every robot's telemetry.");
       out += fmt::format("nxtloop_telemetry_drain_wakeups_total {}\n", runtime_->drain.wakeups());
     }

@@ -157,6 +157,7 @@ TEST(ClassroomFibers, RobotsOfOneRateShareTheLoopsWakeUps) {
   ASSERT_TRUE(metrics);
   EXPECT_NE(metrics->body.find("nxtloop_fiber_loop_fibers 15\n"), std::string::npos);
   EXPECT_NE(metrics->body.find("nxtloop_fiber_loop_wakeups_total "), std::string::npos);
+  EXPECT_NE(metrics->body.find("nxtloop_fiber_loop_timer_lateness_ms_bucket{le=\"+Inf\"} "), std::string::npos);
   EXPECT_NE(metrics->body.find("nxtloop_telemetry_drain_wakeups_total "), std::string::npos);
 }
 

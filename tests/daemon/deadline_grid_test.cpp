@@ -16,9 +16,10 @@ using Clock = protocol::Clock;
 
 const Clock::time_point kEpoch{std::chrono::seconds{1000}};
 
-TEST(DeadlineGrid, APhaseHoldsATwentiethOfThePeriodOfRobotCycles) {
-  EXPECT_EQ(DeadlineGrid::capacity(50ms), 100u);  // 20 Hz: 2.5 ms / 25 us
-  EXPECT_EQ(DeadlineGrid::capacity(10ms), 20u);   // 100 Hz
+TEST(DeadlineGrid, APhaseHoldsHalfAMillisecondOfRobotCyclesOrATwentiethOfThePeriod) {
+  EXPECT_EQ(DeadlineGrid::capacity(50ms), 20u);  // 20 Hz: 0.5 ms / 25 us
+  EXPECT_EQ(DeadlineGrid::capacity(10ms), 20u);  // 100 Hz: 0.5 ms, a twentieth of the period
+  EXPECT_EQ(DeadlineGrid::capacity(5ms), 10u);   // 200 Hz: a twentieth of the period
   EXPECT_EQ(DeadlineGrid::capacity(100us), 1u);   // never none
 }
 
@@ -36,14 +37,21 @@ TEST(DeadlineGrid, LoopsOfOnePeriodShareDeadlinesUntilThePhaseIsFull) {
     EXPECT_EQ((first - kEpoch) % period, Clock::duration::zero()) << i;
     EXPECT_EQ(places[i].phase, 0u);
   }
-  // The next one takes the next phase: a sixteenth of the period later.
+  // The next one takes the phase half a period later, the next after it a quarter.
   const auto now = kEpoch + 5s + 3ms;
   const auto first = grid.join(now, period, places[room]);
-  EXPECT_EQ(places[room].phase, 1u);
-  EXPECT_EQ((first - kEpoch) % period, period / DeadlineGrid::kPhases);
+  EXPECT_EQ(places[room].phase, DeadlineGrid::kPhases / 2);
+  EXPECT_EQ((first - kEpoch) % period, period / 2);
   EXPECT_GE(first, now);
   EXPECT_EQ(grid.occupancy(period)[0], room);
-  EXPECT_EQ(grid.occupancy(period)[1], 1u);
+  EXPECT_EQ(grid.occupancy(period)[DeadlineGrid::kPhases / 2], 1u);
+  for (std::uint32_t i = 1; i < room; ++i) {
+    DeadlineGrid::Place p;
+    grid.join(now, period, p);
+  }
+  DeadlineGrid::Place quarter;
+  EXPECT_EQ((grid.join(now, period, quarter) - kEpoch) % period, period / 4);
+  EXPECT_EQ(quarter.phase, DeadlineGrid::kPhases / 4);
   // One leaves phase 0: the next loop goes there again.
   grid.leave(places[3]);
   grid.leave(places[3]);  // twice is once
@@ -75,10 +83,16 @@ TEST(DeadlineGrid, AFullGridFillsTheLeastLoadedPhase) {
   ASSERT_EQ(DeadlineGrid::capacity(period), 1u);
   std::vector<DeadlineGrid::Place> p(DeadlineGrid::kPhases + 2);
   for (auto& place : p) grid.join(kEpoch, period, place);
+  // Each phase once, in spread order; then the two over go to the least loaded, first
+  // in that order: 0 and 8.
   const auto occ = grid.occupancy(period);
   EXPECT_EQ(occ[0], 2u);
-  EXPECT_EQ(occ[1], 2u);
-  EXPECT_EQ(occ[2], 1u);
+  EXPECT_EQ(occ[8], 2u);
+  for (std::uint32_t i = 1; i < DeadlineGrid::kPhases; ++i) {
+    if (i != 8) {
+      EXPECT_EQ(occ[i], 1u) << i;
+    }
+  }
 }
 
 }  // namespace

@@ -56,6 +56,59 @@ TEST(FiberLoop, FibersThatSleepToOneInstantShareOneWakeUp) {
   EXPECT_EQ(after.resumes - before.resumes, static_cast<std::uint64_t>(kFibers));
 }
 
+TEST(FiberLoop, SleepsDueWithinTheCoalescingWindowOfTheFirstShareItsWakeUp) {
+  // 24 fibers due 10 us apart (230 us from the first to the last: inside the 250 us window),
+  // and 8 more due 5 ms later.
+  FiberLoop loop;
+  SteadyClock clock;
+  const auto at = clock.now() + 400ms;
+  std::atomic<int> asleep{0}, early{0};
+  std::vector<std::thread> callers;
+  for (int i = 0; i < 32; ++i) {
+    const auto due = i < 24 ? at + i * 10us : at + 5ms;
+    callers.emplace_back([&, due] {
+      loop.run([&, due] {
+        ++asleep;
+        clock.sleep_until(due);
+        if (clock.now() < due) ++early;
+      });
+    });
+  }
+  while (asleep.load() < 32) std::this_thread::sleep_for(1ms);
+  const auto before = loop.stats();
+  const bool all_asleep_in_time = clock.now() < at - 50ms;
+  for (auto& t : callers) t.join();
+  const auto after = loop.stats();
+  EXPECT_EQ(early.load(), 0);
+  if (!all_asleep_in_time) GTEST_SKIP() << "the machine took too long to start 32 threads to count the wake-ups";
+  // One wake-up for the 24, one for the 8 (and one for a late post's eventfd at most; one
+  // in all if the machine held the first 5 ms late).
+  EXPECT_LE(after.wakeups - before.wakeups, 3u);
+}
+
+TEST(FiberLoop, EveryWakeUpItsTimeoutEndedIsInTheTimerLatenessHistogram) {
+  FiberLoop loop;
+  SteadyClock clock;
+  constexpr int kSleeps = 6;
+  loop.run([&] {
+    for (int i = 0; i < kSleeps; ++i) clock.sleep_for(2ms);
+  });
+  const auto s = loop.stats();
+  std::uint64_t timed = 0;
+  for (auto n : s.timer_lateness) timed += n;
+  // Each sleep is at least one wake-up ended by the loop's timeout (more if the kernel's
+  // came back before the instant); the eventfd's wake-ups for the post are not counted.
+  EXPECT_GE(timed, static_cast<std::uint64_t>(kSleeps));
+  EXPECT_LE(timed, s.wakeups);
+  // The buckets and the sum agree: no wake-up was later than its bucket's bound.
+  double upper_ms = 0;
+  for (std::size_t b = 0; b < kLatenessBucketsMs.size(); ++b)
+    upper_ms += kLatenessBucketsMs[b] * static_cast<double>(s.timer_lateness[b]);
+  if (s.timer_lateness.back() == 0) {
+    EXPECT_LE(1e-6 * static_cast<double>(s.timer_lateness_sum_ns), upper_ms + 1e-9);
+  }
+}
+
 TEST(FiberLoop, OffAFiberTheHooksDoWhatTheyAlwaysDid) {
   EXPECT_FALSE(on_fiber());
   SteadyClock clock;
