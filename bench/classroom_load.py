@@ -28,7 +28,11 @@ traces).
 
 Usage: bench/classroom_load.py BUILD_DIR [--robots 8 32 64] [--rate 20 100] [--seconds 60]
                                [--poll-ms 100] [--floor beside|after|none] [--floor-threads 16]
-                               [--robot-loop fibers threads] [--strace-seconds 5]
+                               [--robot-loop fibers threads] [--strace-seconds 5] [--repeat 1]
+                               [--phase-budget-us 500 2500]
+
+With --repeat K, each configuration runs K times, interleaved with the others, and a
+summary gives the median CPU and the late cycles of all runs against the bare timer's.
 """
 import argparse
 import json
@@ -106,16 +110,22 @@ def floor_cmd(build, threads, rate, seconds):
 
 
 def print_floor(out, label):
+    """Prints syscall_floor's lines; answers its (late, cycles)."""
     for line in out.splitlines():
         print(f"  {label} " + line, flush=True)
+    m = re.search(r"late \(over 10 % of the period\) (\d+) of (\d+)", out)
+    return (int(m.group(1)), int(m.group(2))) if m else (0, 0)
 
 
-def run(build, robots, rate, seconds, poll_ms, floor, floor_threads, robot_loop, strace_seconds, loop_threads=1):
+def run(build, robots, rate, seconds, poll_ms, floor, floor_threads, robot_loop, strace_seconds, loop_threads=1,
+        phase_budget_us=500):
+    """One daemon; answers {"cpu": share of a core, "late", "cycles", "bare_late", "bare_cycles"}."""
+    result = {"bare_late": 0, "bare_cycles": 0}
     with tempfile.TemporaryDirectory() as tmp:
         cfg = os.path.join(tmp, "load.toml")
         with open(cfg, "w") as f:
             f.write(f'[server]\nlisten = "127.0.0.1:0"\nlog_dir = "{tmp}/runs"\nrobot_loop = "{robot_loop}"\n'
-                    f'robot_loop_threads = {loop_threads}\n')
+                    f'robot_loop_threads = {loop_threads}\nphase_budget_us = {phase_budget_us}\n')
             for i in range(robots):
                 f.write(f'[[robot]]\nname = "r{i}"\nexperiment = "orientation"\ntarget_deg = {(37 * i) % 360}\n'
                         f"rate_hz = {rate}\nseed = {i + 1}\n")
@@ -146,7 +156,9 @@ def run(build, robots, rate, seconds, poll_ms, floor, floor_threads, robot_loop,
             late = k1["late"] - k0["late"]
             hist = [b - a for a, b in zip(k0["hist"], k1["hist"])]
             n = max(cycles, 1)
-            print(f"robots {robots:3d} at {rate:g} Hz ({robot_loop}{'' if loop_threads == 1 else f', {loop_threads} loops'}), {elapsed:.0f} s, {polls} API polls: CPU {100 * cpu / elapsed:.1f} % "
+            setting = robot_loop + ("" if loop_threads == 1 else f", {loop_threads} loops") + (
+                f", phases of {phase_budget_us} us" if robot_loop == "fibers" else "")
+            print(f"robots {robots:3d} at {rate:g} Hz ({setting}), {elapsed:.0f} s, {polls} API polls: CPU {100 * cpu / elapsed:.1f} % "
                   f"of a core, {1e6 * cpu / n:.1f} us a robot cycle; switches {(s1[0] - s0[0]) / n:.2f} voluntary, "
                   f"{(s1[1] - s0[1]) / n:.2f} involuntary a cycle; RSS {m0:.1f} MB -> {m1:.1f} MB "
                   f"({1024 * m1 / robots:.0f} KB a robot)", flush=True)
@@ -159,8 +171,9 @@ def run(build, robots, rate, seconds, poll_ms, floor, floor_threads, robot_loop,
                       f"{sum(loop_hist):.0f} ({100 * over(loop_hist, limit) / sum(loop_hist):.3f} %): the loop "
                       f"thread's own timed wake-ups", flush=True)
             if beside is not None:
-                print_floor(beside.communicate()[0], "beside:")
+                result["bare_late"], result["bare_cycles"] = print_floor(beside.communicate()[0], "beside:")
                 beside = None
+            result.update(cpu=cpu / elapsed, late=late, cycles=cycles)
             if k1["loop_wakeups"] is not None:
                 print(f"  wake-ups       fiber loop {(k1['loop_wakeups'] - k0['loop_wakeups']) / n:.3f} a robot cycle, "
                       f"telemetry drain {(k1['drain_wakeups'] - k0['drain_wakeups']) / elapsed:.1f} a second", flush=True)
@@ -180,8 +193,10 @@ def run(build, robots, rate, seconds, poll_ms, floor, floor_threads, robot_loop,
             d.terminate()
             d.wait(10)
     if floor == "after":
-        print_floor(subprocess.run(floor_cmd(build, robots, rate, seconds), stdout=subprocess.PIPE, text=True,
-                                   check=True).stdout, "after:")
+        result["bare_late"], result["bare_cycles"] = print_floor(
+            subprocess.run(floor_cmd(build, robots, rate, seconds), stdout=subprocess.PIPE, text=True, check=True).stdout,
+            "after:")
+    return result
 
 
 def main():
@@ -191,7 +206,10 @@ def main():
     ap.add_argument("--rate", type=float, nargs="+", default=[20])
     ap.add_argument("--strace-seconds", type=float, default=0, help="count system calls over this long after (0: not)")
     ap.add_argument("--loop-threads", type=int, default=1, help="[server] robot_loop_threads (fibers)")
+    ap.add_argument("--phase-budget-us", type=int, nargs="+", default=[500],
+                    help="[server] phase_budget_us (fibers): each in turn")
     ap.add_argument("--seconds", type=float, default=60)
+    ap.add_argument("--repeat", type=int, default=1, help="runs of each configuration, interleaved; then a summary")
     ap.add_argument("--poll-ms", type=float, default=100, help="GET /api/robots every this many ms (0: never)")
     ap.add_argument("--floor", choices=["beside", "after", "none"], default="beside",
                     help="the bare timer: in the same window with --floor-threads threads (beside), "
@@ -203,13 +221,34 @@ def main():
     print(f"date {time.strftime('%Y-%m-%d %H:%M')}, {os.cpu_count()} cores; bench/classroom_load.py {a.build} "
           f"--robots {' '.join(map(str, a.robots))} --rate {' '.join(f'{r:g}' for r in a.rate)} --seconds {a.seconds:g} "
           f"--poll-ms {a.poll_ms:g} --floor {a.floor} --floor-threads {a.floor_threads} --robot-loop {' '.join(a.robot_loop)} --strace-seconds {a.strace_seconds:g} "
-          f"--loop-threads {a.loop_threads}")
-    for rate in a.rate:
-        for n in a.robots:
-            for i, mode in enumerate(a.robot_loop):
-                last = i == len(a.robot_loop) - 1
-                floor = a.floor if a.floor == "beside" or last else "none"
-                run(a.build, n, rate, a.seconds, a.poll_ms, floor, a.floor_threads, mode, a.strace_seconds, a.loop_threads)
+          f"--loop-threads {a.loop_threads} --phase-budget-us {' '.join(map(str, a.phase_budget_us))} --repeat {a.repeat}")
+    runs = {}
+    for k in range(a.repeat):
+        if a.repeat > 1:
+            print(f"-- run {k + 1} of {a.repeat}", flush=True)
+        for rate in a.rate:
+            for n in a.robots:
+                settings = [(mode, b) for mode in a.robot_loop for b in (a.phase_budget_us if mode == "fibers" else [0])]
+                for i, (mode, budget) in enumerate(settings):
+                    last = i == len(settings) - 1
+                    floor = a.floor if a.floor == "beside" or last else "none"
+                    runs.setdefault((rate, n, mode, budget), []).append(
+                        run(a.build, n, rate, a.seconds, a.poll_ms, floor, a.floor_threads, mode, a.strace_seconds,
+                            a.loop_threads, budget or 500))
+    if a.repeat > 1:
+        print(f"summary of {a.repeat} runs each (late: over 10 % of the period; the bare timer {a.floor})")
+        for (rate, n, mode, budget), rs in runs.items():
+            if budget:
+                mode += f", phases of {budget} us"
+            cpu = sorted(100 * r["cpu"] for r in rs)
+            late, cycles = sum(r["late"] for r in rs), sum(r["cycles"] for r in rs)
+            bl, bc = sum(r["bare_late"] for r in rs), sum(r["bare_cycles"] for r in rs)
+            bare = f"{100 * bl / bc:.3f} % ({bl} of {bc})" if bc else "not run"
+            print(f"  {n:4d} robots at {rate:g} Hz ({mode}): CPU {cpu[len(cpu) // 2]:.1f} % of a core (median; "
+                  f"{cpu[0]:.1f}-{cpu[-1]:.1f}); late {100 * late / max(cycles, 1):.3f} % ({late:.0f} of {cycles:.0f}); "
+                  f"bare timer late {bare}; runs where the robots were late more often than the bare timer: "
+                  f"{sum(1 for r in rs if r['bare_cycles'] and r['late'] / max(r['cycles'], 1) > r['bare_late'] / r['bare_cycles'])}"
+                  f" of {len(rs)}", flush=True)
 
 
 if __name__ == "__main__":

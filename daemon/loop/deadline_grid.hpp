@@ -6,8 +6,8 @@
 // (protocol/fiber_loop.hpp), one after another, and their replies come back close enough
 // together to be taken on the next.
 //
-// A phase holds as many robots as run, one after another, in kPhaseBudget (half a
-// millisecond) at kRobotCycleCost each, or in a twentieth of the period if that is shorter
+// A phase holds as many robots as run, one after another, in the grid's phase budget
+// (kDefaultPhaseBudget, half a millisecond; [server] phase_budget_us) at kRobotCycleCost each, or in a twentieth of the period if that is shorter
 // (half of what makes a cycle late, a tenth of the period): the last robot of a phase starts
 // that much after its deadline. The first phase with room is taken, in the order 0, 8, 4,
 // 12, 2, 10, ... (bit-reversed: the phases taken are spread evenly over the period, so
@@ -38,10 +38,12 @@ class DeadlineGrid {
   // What one robot's cycle costs the loop's thread, whole (bench/README.md "nxtloopd": 20 to
   // 45 us a robot cycle measured on a 2-core VM): sizes the phases.
   static constexpr Clock::duration kRobotCycleCost = std::chrono::microseconds{25};
-  // How long the robots of one phase take to start, one after another, at most.
-  static constexpr Clock::duration kPhaseBudget = std::chrono::microseconds{500};
+  // How long the robots of one phase take to start, one after another, at most (unless the
+  // period's twentieth is shorter).
+  static constexpr Clock::duration kDefaultPhaseBudget = std::chrono::microseconds{500};
 
-  explicit DeadlineGrid(Clock::time_point epoch) : epoch_(epoch) {}
+  explicit DeadlineGrid(Clock::time_point epoch, Clock::duration phase_budget = kDefaultPhaseBudget)
+      : epoch_(epoch), phase_budget_(phase_budget) {}
 
   struct Place {
     Clock::duration period{};
@@ -53,12 +55,13 @@ class DeadlineGrid {
   Clock::time_point join(Clock::time_point now, Clock::duration period, Place& place);
   void leave(Place& place);
   // How many robots one phase of this period holds before the next phase is taken.
-  static std::uint32_t capacity(Clock::duration period) noexcept;
+  std::uint32_t capacity(Clock::duration period) const noexcept;
   // Robots in each phase of this period now.
   std::array<std::uint32_t, kPhases> occupancy(Clock::duration period) const;
 
  private:
   Clock::time_point epoch_;
+  Clock::duration phase_budget_;
   mutable std::mutex mutex_;
   std::map<Clock::duration::rep, std::array<std::uint32_t, kPhases>> phases_;
 };

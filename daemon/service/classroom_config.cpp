@@ -163,7 +163,7 @@ Result<ClassroomConfig, std::string> parse_classroom_config(const std::string& t
   if (const auto* s = root["server"].as_table()) {
     c.only(*s,
            {"listen", "token", "log_dir", "helper_file", "max_streams", "tls_cert_file", "tls_key_file", "robot_loop",
-            "robot_loop_threads"},
+            "robot_loop_threads", "phase_budget_us"},
            "[server]");
     double loop_threads = cfg.server.robot_loop_threads;
     c.number(*s, "robot_loop_threads", loop_threads, 1, 4);
@@ -171,6 +171,10 @@ Result<ClassroomConfig, std::string> parse_classroom_config(const std::string& t
       c.fail(*s->get("robot_loop_threads"), "robot_loop_threads must be a whole number");
     }
     cfg.server.robot_loop_threads = static_cast<unsigned>(loop_threads);
+    double budget = cfg.server.phase_budget_us;
+    c.number(*s, "phase_budget_us", budget, 25, 100000);
+    if (!c.failed() && budget != std::floor(budget)) c.fail(*s->get("phase_budget_us"), "phase_budget_us must be a whole number");
+    cfg.server.phase_budget_us = static_cast<unsigned>(budget);
     c.string(*s, "robot_loop", cfg.server.robot_loop);
     if (!c.failed() && cfg.server.robot_loop != "fibers" && cfg.server.robot_loop != "threads") {
       c.fail(*s->get("robot_loop"), fmt::format("robot_loop is \"fibers\" or \"threads\", not '{}'", cfg.server.robot_loop));

@@ -27,7 +27,8 @@ const char* to_string(RobotState s) {
   return "unknown";
 }
 
-RobotRuntime::RobotRuntime(unsigned loops) : grid(protocol::SteadyClock{}.now()) {
+RobotRuntime::RobotRuntime(unsigned loops, protocol::Clock::duration phase_budget)
+    : grid(protocol::SteadyClock{}.now(), phase_budget) {
   loops = std::clamp(loops, 1u, kMaxLoops);
   for (unsigned i = 0; i < loops; ++i) {
     this->loops.push_back(std::make_unique<protocol::FiberLoop>(fmt::format("nxtloop-robots{}", i)));

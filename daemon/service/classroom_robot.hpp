@@ -48,7 +48,8 @@ namespace nxtloop::daemon {
 // after them.
 struct RobotRuntime {
   static constexpr unsigned kMaxLoops = 4;
-  explicit RobotRuntime(unsigned loops = 1);
+  explicit RobotRuntime(unsigned loops = 1,
+                        protocol::Clock::duration phase_budget = DeadlineGrid::kDefaultPhaseBudget);
   // The loop for the next robot (in turn).
   protocol::FiberLoop& next_loop();
   // Every loop's figures, added.

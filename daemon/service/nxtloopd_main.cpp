@@ -66,7 +66,8 @@ int main(int argc, char** argv) {
   for (const auto& line : daemon::repair_torn_files(config->server.log_dir)) fmt::print(stderr, "nxtloopd: {}\n", line);
   // Made after the signals are blocked (its threads inherit the mask), before the robots.
   std::unique_ptr<daemon::RobotRuntime> runtime;
-  if (config->server.robot_loop == "fibers") runtime = std::make_unique<daemon::RobotRuntime>(config->server.robot_loop_threads);
+  if (config->server.robot_loop == "fibers") runtime = std::make_unique<daemon::RobotRuntime>(
+      config->server.robot_loop_threads, std::chrono::microseconds{config->server.phase_budget_us});
   std::vector<std::unique_ptr<daemon::ClassroomRobot>> robots;
   for (const auto& r : config->robots) {
     robots.push_back(std::make_unique<daemon::ClassroomRobot>(r, config->server.log_dir, runtime.get()));

@@ -16,17 +16,22 @@ using Clock = protocol::Clock;
 
 const Clock::time_point kEpoch{std::chrono::seconds{1000}};
 
-TEST(DeadlineGrid, APhaseHoldsHalfAMillisecondOfRobotCyclesOrATwentiethOfThePeriod) {
-  EXPECT_EQ(DeadlineGrid::capacity(50ms), 20u);  // 20 Hz: 0.5 ms / 25 us
-  EXPECT_EQ(DeadlineGrid::capacity(10ms), 20u);  // 100 Hz: 0.5 ms, a twentieth of the period
-  EXPECT_EQ(DeadlineGrid::capacity(5ms), 10u);   // 200 Hz: a twentieth of the period
-  EXPECT_EQ(DeadlineGrid::capacity(100us), 1u);   // never none
+TEST(DeadlineGrid, APhaseHoldsItsBudgetOfRobotCyclesOrATwentiethOfThePeriod) {
+  const DeadlineGrid grid{kEpoch};
+  EXPECT_EQ(grid.capacity(50ms), 20u);  // 20 Hz: 0.5 ms / 25 us
+  EXPECT_EQ(grid.capacity(10ms), 20u);  // 100 Hz: 0.5 ms, a twentieth of the period
+  EXPECT_EQ(grid.capacity(5ms), 10u);   // 200 Hz: a twentieth of the period
+  EXPECT_EQ(grid.capacity(100us), 1u);  // never none
+  // A budget of its own ([server] phase_budget_us), still no more than a twentieth.
+  const DeadlineGrid wide{kEpoch, 2500us};
+  EXPECT_EQ(wide.capacity(50ms), 100u);
+  EXPECT_EQ(wide.capacity(10ms), 20u);
 }
 
 TEST(DeadlineGrid, LoopsOfOnePeriodShareDeadlinesUntilThePhaseIsFull) {
   DeadlineGrid grid{kEpoch};
   const auto period = Clock::duration{10ms};
-  const auto room = DeadlineGrid::capacity(period);
+  const auto room = grid.capacity(period);
   std::vector<DeadlineGrid::Place> places(room + 1);
   // Joined at different times, the first `room` loops get deadlines on the epoch's grid.
   for (std::uint32_t i = 0; i < room; ++i) {
@@ -80,7 +85,7 @@ TEST(DeadlineGrid, OtherPeriodsHaveTheirOwnPhasesAndBeforeTheEpochWorksToo) {
 TEST(DeadlineGrid, AFullGridFillsTheLeastLoadedPhase) {
   DeadlineGrid grid{kEpoch};
   const auto period = Clock::duration{200us};  // one robot a phase
-  ASSERT_EQ(DeadlineGrid::capacity(period), 1u);
+  ASSERT_EQ(grid.capacity(period), 1u);
   std::vector<DeadlineGrid::Place> p(DeadlineGrid::kPhases + 2);
   for (auto& place : p) grid.join(kEpoch, period, place);
   // Each phase once, in spread order; then the two over go to the least loaded, first
