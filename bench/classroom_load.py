@@ -29,7 +29,7 @@ traces).
 Usage: bench/classroom_load.py BUILD_DIR [--robots 8 32 64] [--rate 20 100] [--seconds 60]
                                [--poll-ms 100] [--floor beside|after|none] [--floor-threads 16]
                                [--robot-loop fibers threads] [--strace-seconds 5] [--repeat 1]
-                               [--phase-budget-us 500 2500]
+                               [--phase-budget-us 0 500 2500]
 
 With --repeat K, each configuration runs K times, interleaved with the others, and a
 summary gives the median CPU and the late cycles of all runs against the bare timer's.
@@ -118,7 +118,7 @@ def print_floor(out, label):
 
 
 def run(build, robots, rate, seconds, poll_ms, floor, floor_threads, robot_loop, strace_seconds, loop_threads=1,
-        phase_budget_us=500):
+        phase_budget_us=0):
     """One daemon; answers {"cpu": share of a core, "late", "cycles", "bare_late", "bare_cycles"}."""
     result = {"bare_late": 0, "bare_cycles": 0}
     with tempfile.TemporaryDirectory() as tmp:
@@ -157,7 +157,8 @@ def run(build, robots, rate, seconds, poll_ms, floor, floor_threads, robot_loop,
             hist = [b - a for a, b in zip(k0["hist"], k1["hist"])]
             n = max(cycles, 1)
             setting = robot_loop + ("" if loop_threads == 1 else f", {loop_threads} loops") + (
-                f", phases of {phase_budget_us} us" if robot_loop == "fibers" else "")
+                (f", phases of {phase_budget_us} us" if phase_budget_us else ", phases of a thirtieth of the period")
+                if robot_loop == "fibers" else "")
             print(f"robots {robots:3d} at {rate:g} Hz ({setting}), {elapsed:.0f} s, {polls} API polls: CPU {100 * cpu / elapsed:.1f} % "
                   f"of a core, {1e6 * cpu / n:.1f} us a robot cycle; switches {(s1[0] - s0[0]) / n:.2f} voluntary, "
                   f"{(s1[1] - s0[1]) / n:.2f} involuntary a cycle; RSS {m0:.1f} MB -> {m1:.1f} MB "
@@ -206,8 +207,8 @@ def main():
     ap.add_argument("--rate", type=float, nargs="+", default=[20])
     ap.add_argument("--strace-seconds", type=float, default=0, help="count system calls over this long after (0: not)")
     ap.add_argument("--loop-threads", type=int, default=1, help="[server] robot_loop_threads (fibers)")
-    ap.add_argument("--phase-budget-us", type=int, nargs="+", default=[500],
-                    help="[server] phase_budget_us (fibers): each in turn")
+    ap.add_argument("--phase-budget-us", type=int, nargs="+", default=[0],
+                    help="[server] phase_budget_us (fibers; 0: the default, a thirtieth of the period): each in turn")
     ap.add_argument("--seconds", type=float, default=60)
     ap.add_argument("--repeat", type=int, default=1, help="runs of each configuration, interleaved; then a summary")
     ap.add_argument("--poll-ms", type=float, default=100, help="GET /api/robots every this many ms (0: never)")
@@ -228,18 +229,18 @@ def main():
             print(f"-- run {k + 1} of {a.repeat}", flush=True)
         for rate in a.rate:
             for n in a.robots:
-                settings = [(mode, b) for mode in a.robot_loop for b in (a.phase_budget_us if mode == "fibers" else [0])]
+                settings = [(mode, b) for mode in a.robot_loop for b in (a.phase_budget_us if mode == "fibers" else [None])]
                 for i, (mode, budget) in enumerate(settings):
                     last = i == len(settings) - 1
                     floor = a.floor if a.floor == "beside" or last else "none"
                     runs.setdefault((rate, n, mode, budget), []).append(
                         run(a.build, n, rate, a.seconds, a.poll_ms, floor, a.floor_threads, mode, a.strace_seconds,
-                            a.loop_threads, budget or 500))
+                            a.loop_threads, budget or 0))
     if a.repeat > 1:
         print(f"summary of {a.repeat} runs each (late: over 10 % of the period; the bare timer {a.floor})")
         for (rate, n, mode, budget), rs in runs.items():
-            if budget:
-                mode += f", phases of {budget} us"
+            if budget is not None:
+                mode += f", phases of {budget} us" if budget else ", phases of a thirtieth of the period"
             cpu = sorted(100 * r["cpu"] for r in rs)
             late, cycles = sum(r["late"] for r in rs), sum(r["cycles"] for r in rs)
             bl, bc = sum(r["bare_late"] for r in rs), sum(r["bare_cycles"] for r in rs)

@@ -27,7 +27,8 @@ static_assert(kSpreadOrder[1] == 8 && kSpreadOrder[2] == 4 && kSpreadOrder[3] ==
 }  // namespace
 
 std::uint32_t DeadlineGrid::capacity(Clock::duration period) const noexcept {
-  const auto budget = std::min<Clock::duration>(period / 20, phase_budget_);
+  const auto budget = phase_budget_ > Clock::duration::zero() ? std::min<Clock::duration>(period / 10, phase_budget_)
+                                                               : period / 30;
   return static_cast<std::uint32_t>(std::max<Clock::duration::rep>(1, budget / kRobotCycleCost));
 }
 

@@ -6,19 +6,21 @@
 // (protocol/fiber_loop.hpp), one after another, and their replies come back close enough
 // together to be taken on the next.
 //
-// A phase holds as many robots as run, one after another, in the grid's phase budget
-// (kDefaultPhaseBudget, half a millisecond; [server] phase_budget_us) at kRobotCycleCost each, or in a twentieth of the period if that is shorter
-// (half of what makes a cycle late, a tenth of the period): the last robot of a phase starts
-// that much after its deadline. The first phase with room is taken, in the order 0, 8, 4,
-// 12, 2, 10, ... (bit-reversed: the phases taken are spread evenly over the period, so
-// that one phase's replies do not fall on the next one's deadlines), and when all are full
-// the least loaded. A phase holds 20 robots at 20 Hz and at 100 Hz, 10 at 200 Hz.
+// A phase holds as many robots as start, one after another, within its budget at
+// kRobotCycleCost each: by default a thirtieth of the period (a third of what makes a
+// cycle late, a tenth of the period: 1.67 ms and 66 robots at 20 Hz, 0.33 ms and 13 at
+// 100 Hz), or a budget of the service's ([server] phase_budget_us), at most a tenth of the
+// period. The first phase with room is taken, in the order 0, 8, 4, 12, 2, 10, ...
+// (bit-reversed: the phases taken are spread evenly over the period, so that one phase's
+// replies do not fall on the next one's deadlines), and when all are full the least loaded.
 //
-// The budget trades wake-ups for lateness. One phase of 100 robots at 20 Hz (a twentieth of
-// the period) cost the fewest wake-ups, but its last robots started 2 ms late, and a stall
-// of the machine of 3 ms made them late (over a tenth of the period): 0.41 % of the cycles
-// of 256 robots were late against 0.22 % of a bare timer's beside them. At half a
-// millisecond, 0.13 % against 0.17 % (bench/README.md "The deadline grid's phases").
+// The budget trades wake-ups for lateness: each phase costs the loop a wake-up for its
+// deadline and one or more for its replies, and the last robot of a phase starts a budget
+// after its deadline, so that a smaller stall of the machine makes it late. Measured
+// (bench/README.md "The deadline grid's phases"): phases of 100 robots at 20 Hz (a
+// twentieth of the period) made 0.18 % of 256 robots' cycles late against 0.12 % of a
+// bare timer's beside them; phases of 20, 0.03 % against 0.07 %, but 64 robots then took
+// 3.5 % of a core against 2.8 % in one phase.
 #pragma once
 
 #include <array>
@@ -38,11 +40,10 @@ class DeadlineGrid {
   // What one robot's cycle costs the loop's thread, whole (bench/README.md "nxtloopd": 20 to
   // 45 us a robot cycle measured on a 2-core VM): sizes the phases.
   static constexpr Clock::duration kRobotCycleCost = std::chrono::microseconds{25};
-  // How long the robots of one phase take to start, one after another, at most (unless the
-  // period's twentieth is shorter).
-  static constexpr Clock::duration kDefaultPhaseBudget = std::chrono::microseconds{500};
+  // phase_budget: how long the robots of one phase take to start, one after another, at
+  // most (capped at a tenth of the period); zero: a thirtieth of each period.
 
-  explicit DeadlineGrid(Clock::time_point epoch, Clock::duration phase_budget = kDefaultPhaseBudget)
+  explicit DeadlineGrid(Clock::time_point epoch, Clock::duration phase_budget = Clock::duration::zero())
       : epoch_(epoch), phase_budget_(phase_budget) {}
 
   struct Place {

@@ -172,8 +172,11 @@ Result<ClassroomConfig, std::string> parse_classroom_config(const std::string& t
     }
     cfg.server.robot_loop_threads = static_cast<unsigned>(loop_threads);
     double budget = cfg.server.phase_budget_us;
-    c.number(*s, "phase_budget_us", budget, 25, 100000);
+    c.number(*s, "phase_budget_us", budget, 0, 100000);
     if (!c.failed() && budget != std::floor(budget)) c.fail(*s->get("phase_budget_us"), "phase_budget_us must be a whole number");
+    if (!c.failed() && budget > 0 && budget < 25) {
+      c.fail(*s->get("phase_budget_us"), "phase_budget_us is 0 (a thirtieth of the period) or 25 to 100000");
+    }
     cfg.server.phase_budget_us = static_cast<unsigned>(budget);
     c.string(*s, "robot_loop", cfg.server.robot_loop);
     if (!c.failed() && cfg.server.robot_loop != "fibers" && cfg.server.robot_loop != "threads") {

@@ -28,8 +28,9 @@ struct ServerSettings {
   std::string robot_loop = "fibers";
   unsigned robot_loop_threads = 1;  // with "fibers": how many fiber loops (1 to 4), robots dealt in turn
   // With "fibers": how long the robots that share a deadline take to start, one after
-  // another, at most (daemon/loop/deadline_grid.hpp): larger, fewer wake-ups and later starts.
-  unsigned phase_budget_us = 500;
+  // another, at most (daemon/loop/deadline_grid.hpp): larger, fewer wake-ups and later
+  // starts; 0: a thirtieth of the period.
+  unsigned phase_budget_us = 0;
 };
 
 // The warning a daemon prints at start when its token would cross the network in clear (a

@@ -49,7 +49,7 @@ namespace nxtloop::daemon {
 struct RobotRuntime {
   static constexpr unsigned kMaxLoops = 4;
   explicit RobotRuntime(unsigned loops = 1,
-                        protocol::Clock::duration phase_budget = DeadlineGrid::kDefaultPhaseBudget);
+                        protocol::Clock::duration phase_budget = protocol::Clock::duration::zero());
   // The loop for the next robot (in turn).
   protocol::FiberLoop& next_loop();
   // Every loop's figures, added.

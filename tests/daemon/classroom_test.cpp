@@ -56,7 +56,8 @@ TEST(ClassroomConfig, EachKindOfErrorNamesTheFileAndLine) {
             "class.toml:2: robot_loop is \"fibers\" or \"threads\", not 'coroutines'");
   EXPECT_EQ(parse_error("[server]\nrobot_loop_threads = 1.5\n[[robot]]\nname = \"a\"\n"),
             "class.toml:2: robot_loop_threads must be a whole number");
-  EXPECT_EQ(parse_error("[server]\nphase_budget_us = 10\n[[robot]]\nname = \"a\"\n").rfind("class.toml:2: phase_budget_us must be in", 0), 0u);
+  EXPECT_EQ(parse_error("[server]\nphase_budget_us = 10\n[[robot]]\nname = \"a\"\n"),
+            "class.toml:2: phase_budget_us is 0 (a thirtieth of the period) or 25 to 100000");
   EXPECT_EQ(parse_error("[server]\nrobot_loop_threads = 9\n[[robot]]\nname = \"a\"\n").rfind("class.toml:2: robot_loop_threads must be in", 0), 0u);
 }
 

@@ -16,16 +16,16 @@ using Clock = protocol::Clock;
 
 const Clock::time_point kEpoch{std::chrono::seconds{1000}};
 
-TEST(DeadlineGrid, APhaseHoldsItsBudgetOfRobotCyclesOrATwentiethOfThePeriod) {
+TEST(DeadlineGrid, APhaseHoldsAThirtiethOfThePeriodOfRobotCyclesOrItsOwnBudget) {
   const DeadlineGrid grid{kEpoch};
-  EXPECT_EQ(grid.capacity(50ms), 20u);  // 20 Hz: 0.5 ms / 25 us
-  EXPECT_EQ(grid.capacity(10ms), 20u);  // 100 Hz: 0.5 ms, a twentieth of the period
-  EXPECT_EQ(grid.capacity(5ms), 10u);   // 200 Hz: a twentieth of the period
+  EXPECT_EQ(grid.capacity(50ms), 66u);  // 20 Hz: 1.67 ms / 25 us
+  EXPECT_EQ(grid.capacity(10ms), 13u);  // 100 Hz: 333 us
+  EXPECT_EQ(grid.capacity(5ms), 6u);    // 200 Hz
   EXPECT_EQ(grid.capacity(100us), 1u);  // never none
-  // A budget of its own ([server] phase_budget_us), still no more than a twentieth.
-  const DeadlineGrid wide{kEpoch, 2500us};
-  EXPECT_EQ(wide.capacity(50ms), 100u);
-  EXPECT_EQ(wide.capacity(10ms), 20u);
+  // A budget of its own ([server] phase_budget_us), at most a tenth of the period.
+  const DeadlineGrid fixed{kEpoch, 500us};
+  EXPECT_EQ(fixed.capacity(50ms), 20u);
+  EXPECT_EQ(fixed.capacity(2ms), 8u);  // 500 Hz: 200 us
 }
 
 TEST(DeadlineGrid, LoopsOfOnePeriodShareDeadlinesUntilThePhaseIsFull) {
