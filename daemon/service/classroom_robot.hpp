@@ -133,7 +133,7 @@ class ClassroomRobot {
   // How fresh the robot's rows are in the API follows who watches: while a telemetry stream
   // (or the MQTT bridge's broker) is open, its rows are handed over 20 times a second (every
   // row, in batches); while the robot was polled (GET /api/robots, the
-  // dashboard's five times a second) in the last kPolledForSeconds, five; otherwise two
+  // dashboard's once a second) in the last kPolledForSeconds, five; otherwise two
   // (/metrics and the latest row are then up to half a second old). Each refresh is a wake-up of
   // the robot's telemetry writer, or with a RobotRuntime of the one drain thread, which wakes at
   // the shortest interval any of its robots asks for and takes every robot's rows
