@@ -164,12 +164,15 @@ def run(build, robots, rate, seconds, poll_ms, floor, floor_threads, robot_loop,
                   f"{(s1[1] - s0[1]) / n:.2f} involuntary a cycle; RSS {m0:.1f} MB -> {m1:.1f} MB "
                   f"({1024 * m1 / robots:.0f} KB a robot)", flush=True)
             limit = 100 / rate  # ms: late is over 10 % of the period
+            # The loop's histogram is counted from the first bucket bound at or over it (exact
+            # at 20 and 100 Hz, where a tenth of the period is a bound).
+            bound = min((float(b) for b in BUCKETS[:-1] if float(b) >= limit), default=float(BUCKETS[-2]))
             print(f"  lateness       {fmt_hist(hist)}; late (over 10 % of the period) {late:.0f} of {cycles:.0f} "
                   f"({100 * late / n:.3f} %)", flush=True)
             loop_hist = [b - a for a, b in zip(k0["loop_hist"], k1["loop_hist"])]
             if sum(loop_hist) > 0:
-                print(f"  loop's timer   {fmt_hist(loop_hist)}; over {limit:g} ms {over(loop_hist, limit):.0f} of "
-                      f"{sum(loop_hist):.0f} ({100 * over(loop_hist, limit) / sum(loop_hist):.3f} %): the loop "
+                print(f"  loop's timer   {fmt_hist(loop_hist)}; over {bound:g} ms {over(loop_hist, bound):.0f} of "
+                      f"{sum(loop_hist):.0f} ({100 * over(loop_hist, bound) / sum(loop_hist):.3f} %): the loop "
                       f"thread's own timed wake-ups", flush=True)
             if beside is not None:
                 result["bare_late"], result["bare_cycles"] = print_floor(beside.communicate()[0], "beside:")
@@ -219,6 +222,8 @@ def main():
     ap.add_argument("--robot-loop", nargs="+", default=["fibers"], choices=["fibers", "threads"],
                     help="[server] robot_loop: each in turn, for each number of robots")
     a = ap.parse_args()
+    if any(b != 0 and not 25 <= b <= 100000 for b in a.phase_budget_us):
+        ap.error("--phase-budget-us: 0 (a thirtieth of the period) or 25 to 100000")
     print(f"date {time.strftime('%Y-%m-%d %H:%M')}, {os.cpu_count()} cores; bench/classroom_load.py {a.build} "
           f"--robots {' '.join(map(str, a.robots))} --rate {' '.join(f'{r:g}' for r in a.rate)} --seconds {a.seconds:g} "
           f"--poll-ms {a.poll_ms:g} --floor {a.floor} --floor-threads {a.floor_threads} --robot-loop {' '.join(a.robot_loop)} --strace-seconds {a.strace_seconds:g} "

@@ -4,7 +4,7 @@
 with its brick's fault campaign (emu_fault_gap_s: episodes of every class -- link drops,
 delay spikes, corrupted bytes, I2C errors, battery sag, sleep -- a few seconds long, GAP
 seconds apart on average, drawn from the robot's seed), for MINUTES minutes, while clients
-poll the API (the dashboard's five times a second), hold STREAMS telemetry streams and send
+poll the API (five times a second; the dashboard polls once, beside its stream), hold STREAMS telemetry streams and send
 generated bad requests (wrong or missing tokens, broken JSON, wrong methods and paths, too
 large bodies).
 

@@ -374,7 +374,9 @@ void FiberLoop::Impl::wait_for_events() {
     n = ::epoll_wait(epoll_fd, events, 64, ms);
   }
   wakeups.fetch_add(1, std::memory_order_relaxed);
-  if (n == 0 && timed_sleep) {
+  // Not on the epoll_wait fallback: its timeout is rounded up to a millisecond, which would
+  // read as lateness.
+  if (n == 0 && timed_sleep && use_pwait2) {
     const auto late = std::max<std::int64_t>(0, std::chrono::duration_cast<std::chrono::nanoseconds>(
                                                     std::chrono::steady_clock::now() - wake_at).count());
     timer_lateness[lateness_bucket(static_cast<double>(late) * 1e-6)].fetch_add(1, std::memory_order_relaxed);

@@ -62,6 +62,9 @@ class FiberLoop {
     // past the instant it asked for, in the buckets of kLatenessBucketsMs (clock.hpp), and
     // their sum in ns: the bare timer's lateness, measured on the loop's own thread in the
     // same run as the robots' (a cycle later than this was made late by the loop's work).
+    // Left out: waits whose instant had passed before the loop came to sleep (the loop was
+    // busy: that lateness is its own work's) and waits on the epoll_wait fallback (its
+    // timeout is rounded up to a millisecond).
     std::array<std::uint64_t, kLatenessBucketsMs.size() + 1> timer_lateness{};
     std::uint64_t timer_lateness_sum_ns = 0;
   };

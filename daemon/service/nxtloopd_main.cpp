@@ -66,6 +66,10 @@ int main(int argc, char** argv) {
   for (const auto& line : daemon::repair_torn_files(config->server.log_dir)) fmt::print(stderr, "nxtloopd: {}\n", line);
   // Made after the signals are blocked (its threads inherit the mask), before the robots.
   std::unique_ptr<daemon::RobotRuntime> runtime;
+  if (config->server.robot_loop != "fibers" && config->server.phase_budget_us != 0) {
+    fmt::print(stderr, "nxtloopd: phase_budget_us has no effect with robot_loop = \"{}\" (it sizes the fiber loop's phases)\n",
+               config->server.robot_loop);
+  }
   if (config->server.robot_loop == "fibers") runtime = std::make_unique<daemon::RobotRuntime>(
       config->server.robot_loop_threads, std::chrono::microseconds{config->server.phase_budget_us});
   std::vector<std::unique_ptr<daemon::ClassroomRobot>> robots;

@@ -37,6 +37,15 @@ std::string parse_error(const std::string& text) {
   return c ? std::string{} : c.error();
 }
 
+TEST(ClassroomConfig, ThePhaseBudgetIsReadAndZeroByDefault) {
+  auto dflt = parse_classroom_config("[[robot]]\nname = \"a\"\n", "class.toml");
+  ASSERT_TRUE(dflt) << dflt.error();
+  EXPECT_EQ(dflt->server.phase_budget_us, 0u);  // a thirtieth of the period
+  auto set = parse_classroom_config("[server]\nphase_budget_us = 800\n[[robot]]\nname = \"a\"\n", "class.toml");
+  ASSERT_TRUE(set) << set.error();
+  EXPECT_EQ(set->server.phase_budget_us, 800u);
+}
+
 TEST(ClassroomConfig, EachKindOfErrorNamesTheFileAndLine) {
   EXPECT_EQ(parse_error("[[robot]]\nname = \"a\"\ncolour = \"red\"\n"), "class.toml:3: unknown key 'colour' in [[robot]]");
   EXPECT_EQ(parse_error("[[robot]]\nname = \"a\"\ntarget_deg = \"north\"\n"), "class.toml:3: target_deg must be a number");
@@ -58,6 +67,8 @@ TEST(ClassroomConfig, EachKindOfErrorNamesTheFileAndLine) {
             "class.toml:2: robot_loop_threads must be a whole number");
   EXPECT_EQ(parse_error("[server]\nphase_budget_us = 10\n[[robot]]\nname = \"a\"\n"),
             "class.toml:2: phase_budget_us is 0 (a thirtieth of the period) or 25 to 100000");
+  EXPECT_EQ(parse_error("[server]\nphase_budget_us = 1.5\n[[robot]]\nname = \"a\"\n"),
+            "class.toml:2: phase_budget_us must be a whole number");
   EXPECT_EQ(parse_error("[server]\nrobot_loop_threads = 9\n[[robot]]\nname = \"a\"\n").rfind("class.toml:2: robot_loop_threads must be in", 0), 0u);
 }
 
