@@ -401,9 +401,8 @@ void FiberLoop::Impl::wait_for_events() {
     const Timer t = timers.front();
     std::pop_heap(timers.begin(), timers.end(), std::greater<>{});
     timers.pop_back();
-    if (t.slot >= slots.size() || !slots[t.slot]) continue;
+    if (!live_timer(t)) continue;
     Fiber* f = slots[t.slot].get();
-    if (!f->waiting || f->gen != t.gen) continue;
     if (f->wait_fd >= 0) {
       ::epoll_ctl(epoll_fd, EPOLL_CTL_DEL, f->wait_fd, nullptr);
       f->wait_fd = -1;

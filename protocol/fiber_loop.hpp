@@ -67,6 +67,13 @@ class FiberLoop {
     // timeout is rounded up to a millisecond).
     std::array<std::uint64_t, kLatenessBucketsMs.size() + 1> timer_lateness{};
     std::uint64_t timer_lateness_sum_ns = 0;
+    // Another loop's figures, added (a service of several loops shows their sum).
+    Stats& operator+=(const Stats& o) noexcept {
+      wakeups += o.wakeups, resumes += o.resumes, fibers += o.fibers, spawned += o.spawned, timers += o.timers;
+      for (std::size_t b = 0; b < timer_lateness.size(); ++b) timer_lateness[b] += o.timer_lateness[b];
+      timer_lateness_sum_ns += o.timer_lateness_sum_ns;
+      return *this;
+    }
   };
   Stats stats() const noexcept;
 

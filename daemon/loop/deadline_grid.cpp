@@ -41,19 +41,11 @@ DeadlineGrid::Clock::time_point DeadlineGrid::join(Clock::time_point now, Clock:
     const auto room = capacity(period);
     // The first phase with room in spread order, else the least loaded (the first of them
     // in that order).
-    const std::uint32_t* chosen = nullptr;
-    for (const std::uint32_t candidate : kSpreadOrder) {
-      if (counts[candidate] < room) {
-        phase = candidate;
-        chosen = &counts[candidate];
-        break;
-      }
-    }
-    if (chosen == nullptr) {
-      phase = kSpreadOrder[0];
-      for (const std::uint32_t candidate : kSpreadOrder)
-        if (counts[candidate] < counts[phase]) phase = candidate;
-    }
+    const auto with_room = std::find_if(kSpreadOrder.begin(), kSpreadOrder.end(), [&](std::uint32_t p) { return counts[p] < room; });
+    phase = with_room != kSpreadOrder.end()
+                ? *with_room
+                : *std::min_element(kSpreadOrder.begin(), kSpreadOrder.end(),
+                                    [&](std::uint32_t a, std::uint32_t b) { return counts[a] < counts[b]; });
     ++counts[phase];
   }
   place = Place{period, phase, true};

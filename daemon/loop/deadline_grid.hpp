@@ -40,9 +40,9 @@ class DeadlineGrid {
   // What one robot's cycle costs the loop's thread, whole (bench/README.md "nxtloopd": 20 to
   // 45 us a robot cycle measured on a 2-core VM): sizes the phases.
   static constexpr Clock::duration kRobotCycleCost = std::chrono::microseconds{25};
+
   // phase_budget: how long the robots of one phase take to start, one after another, at
   // most (capped at a tenth of the period); zero: a thirtieth of each period.
-
   explicit DeadlineGrid(Clock::time_point epoch, Clock::duration phase_budget = Clock::duration::zero())
       : epoch_(epoch), phase_budget_(phase_budget) {}
 

@@ -23,6 +23,14 @@ const char* const kTelemetryHeader =
     "sample_dt_ms,link_ms,helper_flags,error_in_deg,u_ctl";
 
 namespace {
+
+// A writer's or the drain's thread is background work (nice 10): where it and the control
+// cycles want the same core (hundreds of robots in one service), the cycles go first, but
+// the rows still get a share (SCHED_IDLE, tried for the drain, would starve them on a busy
+// PC, and with them the CSV's half-second durability). Raising one's own nice value needs
+// no privilege; it is this thread's only (Linux: a thread's nice value is its own).
+void run_in_background() noexcept { ::setpriority(PRIO_PROCESS, static_cast<id_t>(::gettid()), 10); }
+
 // Not measured in this experiment: an empty cell.
 std::string cell(double v) { return std::isnan(v) ? std::string{} : fmt::format("{:.6g}", v); }
 }  // namespace
@@ -217,10 +225,7 @@ void TelemetryWriter::flush_csv(bool last) {
 }
 
 void TelemetryWriter::run() {
-  // Background work: where the writers and the control cycles want the same core (hundreds
-  // of robots in one service), the cycles go first. Raising one's own nice value needs no
-  // privilege; it is this thread's only (Linux: a thread's nice value is its own).
-  ::setpriority(PRIO_PROCESS, static_cast<id_t>(::gettid()), 10);
+  run_in_background();
   for (;;) {
     // Read the word before draining: a wake-up that comes while draining is not lost.
     const auto seen = wake_.load(std::memory_order_acquire);
@@ -320,10 +325,7 @@ void TelemetryDrain::wake() noexcept {
 }
 
 void TelemetryDrain::run() {
-  // Background work, as a writer's (nice 10): under contention the robots' loops go first,
-  // but the rows still get a share of a core (SCHED_IDLE, tried, would starve them on a
-  // busy PC, and with them the CSV's half-second durability).
-  ::setpriority(PRIO_PROCESS, static_cast<id_t>(::gettid()), 10);
+  run_in_background();
   for (;;) {
     const auto seen = word_.load(std::memory_order_acquire);
     double interval = 0;

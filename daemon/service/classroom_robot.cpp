@@ -39,13 +39,7 @@ protocol::FiberLoop& RobotRuntime::next_loop() { return *loops[dealt.fetch_add(1
 
 protocol::FiberLoop::Stats RobotRuntime::stats() const {
   protocol::FiberLoop::Stats sum;
-  for (const auto& l : loops) {
-    const auto s = l->stats();
-    sum.wakeups += s.wakeups, sum.resumes += s.resumes, sum.fibers += s.fibers, sum.spawned += s.spawned,
-        sum.timers += s.timers;
-    for (std::size_t b = 0; b < sum.timer_lateness.size(); ++b) sum.timer_lateness[b] += s.timer_lateness[b];
-    sum.timer_lateness_sum_ns += s.timer_lateness_sum_ns;
-  }
+  for (const auto& l : loops) sum += l->stats();
   return sum;
 }
 

@@ -25,9 +25,22 @@ using nlohmann::json;
 
 namespace {
 
-// A lateness histogram's bucket bound as Prometheus writes it ("0.5", ..., "+Inf").
-std::string bucket_label(std::size_t b) {
-  return b < protocol::kLatenessBucketsMs.size() ? fmt::format("{}", protocol::kLatenessBucketsMs[b]) : "+Inf";
+// One series of a lateness histogram (buckets of protocol::kLatenessBucketsMs, then +Inf) in
+// Prometheus's text: cumulative _bucket lines, _sum, _count. `labels` is "" or `robot="a",`.
+// `per_bucket`: the counts (plain or atomic) of each bucket.
+template <typename Counts>
+void append_lateness_histogram(std::string& out, std::string_view name, std::string_view labels, const Counts& per_bucket,
+                               double sum_ms) {
+  std::uint64_t cumulative = 0;
+  for (std::size_t b = 0; b < std::size(per_bucket); ++b) {
+    cumulative += static_cast<std::uint64_t>(per_bucket[b]);
+    const std::string le = b < protocol::kLatenessBucketsMs.size() ? fmt::format("{}", protocol::kLatenessBucketsMs[b]) : "+Inf";
+    out += fmt::format("nxtloop_{}_bucket{{{}le=\"{}\"}} {}\n", name, labels, le, cumulative);
+  }
+  const std::string_view plain = labels.empty() ? labels : labels.substr(0, labels.size() - 1);  // without its comma
+  const auto braces = [&](std::string_view l) { return l.empty() ? std::string{} : fmt::format("{{{}}}", l); };
+  out += fmt::format("nxtloop_{}_sum{} {}\n", name, braces(plain), sum_ms);
+  out += fmt::format("nxtloop_{}_count{} {}\n", name, braces(plain), cumulative);
 }
 
 void error(httplib::Response& res, int status, const std::string& message) {
@@ -353,14 +366,8 @@ HttpApi::HttpApi(const ServerSettings& settings, std::vector<std::unique_ptr<Cla
     for (auto& r : robots_) out += fmt::format("nxtloop_csv_ok{{robot=\"{}\"}} {}\n", r->name(), r->metrics().csv_ok.load() ? 1 : 0);
     family("cycle_lateness_ms", "histogram", "How late cycles started, in milliseconds.");
     for (auto& r : robots_) {
-      std::uint64_t cumulative = 0;
-      for (std::size_t b = 0; b < std::size(r->metrics().buckets); ++b) {
-        cumulative += r->metrics().buckets[b].load();
-        const std::string le = bucket_label(b);
-        out += fmt::format("nxtloop_cycle_lateness_ms_bucket{{robot=\"{}\",le=\"{}\"}} {}\n", r->name(), le, cumulative);
-      }
-      out += fmt::format("nxtloop_cycle_lateness_ms_sum{{robot=\"{}\"}} {}\n", r->name(), r->metrics().lateness_sum_ms.load());
-      out += fmt::format("nxtloop_cycle_lateness_ms_count{{robot=\"{}\"}} {}\n", r->name(), cumulative);
+      append_lateness_histogram(out, "cycle_lateness_ms", fmt::format("robot=\"{}\",", r->name()), r->metrics().buckets,
+                                r->metrics().lateness_sum_ms.load());
     }
     if (runtime_ != nullptr) {
       // What the robots' shared threads cost in wake-ups (bench/README.md: divided by the
@@ -372,13 +379,8 @@ HttpApi::HttpApi(const ServerSettings& settings, std::vector<std::unique_ptr<Cla
       out += fmt::format("nxtloop_fiber_loop_fibers {}\n", loop.fibers);
       family("fiber_loop_timer_lateness_ms", "histogram",
              "How late the fiber loops' thread woke past the instant it slept to, in milliseconds (the bare timer).");
-      std::uint64_t cumulative = 0;
-      for (std::size_t b = 0; b < loop.timer_lateness.size(); ++b) {
-        cumulative += loop.timer_lateness[b];
-        out += fmt::format("nxtloop_fiber_loop_timer_lateness_ms_bucket{{le=\"{}\"}} {}\n", bucket_label(b), cumulative);
-      }
-      out += fmt::format("nxtloop_fiber_loop_timer_lateness_ms_sum {}\n", 1e-6 * static_cast<double>(loop.timer_lateness_sum_ns));
-      out += fmt::format("nxtloop_fiber_loop_timer_lateness_ms_count {}\n", cumulative);
+      append_lateness_histogram(out, "fiber_loop_timer_lateness_ms", "", loop.timer_lateness,
+                                1e-6 * static_cast<double>(loop.timer_lateness_sum_ns));
       family("telemetry_drain_wakeups_total", "counter", "Wake-ups of the thread that writes every robot's telemetry.");
       out += fmt::format("nxtloop_telemetry_drain_wakeups_total {}\n", runtime_->drain.wakeups());
     }
