@@ -711,9 +711,16 @@ struct HttpServer::Impl {
         tick();
         next_tick = now + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(opt.stream_tick_s));
       }
-      const auto wait_ms = std::max<long>(
-          0, static_cast<long>(std::chrono::ceil<std::chrono::milliseconds>(next_tick - Clock::now()).count()));
+      // The tick serves the streams, the connections' timeouts and a paused accept: with
+      // none of them the loop sleeps until a connection or a wake-up comes (an idle daemon
+      // woke 20 times a second for nothing), and ticks at once when one does.
+      const bool nothing_to_tick = conns.empty() && !listen_paused;
+      const auto wait_ms = nothing_to_tick ? -1L
+                                           : std::max<long>(0, static_cast<long>(std::chrono::ceil<std::chrono::milliseconds>(
+                                                                   next_tick - Clock::now()).count()));
       const int n = ::epoll_wait(epoll_fd, events, 64, static_cast<int>(wait_ms));
+      self.counters_.loop_wakeups.fetch_add(1, std::memory_order_relaxed);
+      if (nothing_to_tick) next_tick = Clock::now();
       for (int i = 0; i < n; ++i) {
         const int fd = events[i].data.fd;
         if (fd == listen_fd) {

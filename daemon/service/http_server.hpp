@@ -78,6 +78,7 @@ struct HttpCounters {
   std::atomic<std::uint64_t> refused_streams{0}, refused_connections{0};
   std::atomic<std::uint64_t> timed_out{0}, slow_readers_cut{0};
   std::atomic<std::uint64_t> control_requests{0}, query_requests{0};
+  std::atomic<std::uint64_t> loop_wakeups{0};  // returns of the server loop's epoll_wait
 };
 
 class HttpServer {

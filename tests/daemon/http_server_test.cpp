@@ -120,6 +120,22 @@ struct Served {
   std::thread thread;
 };
 
+TEST(HttpServer, WithNoConnectionTheLoopSleepsUntilOneComes) {
+  Served s{HttpServerOptions{}};
+  // Let the loop reach its wait (a wake-up or two on the way), then count: 300 ms idle is
+  // 6 stream ticks at the default 50 ms, and none may come.
+  std::this_thread::sleep_for(100ms);
+  const auto before = s.server->counters().loop_wakeups.load();
+  std::this_thread::sleep_for(300ms);
+  EXPECT_EQ(s.server->counters().loop_wakeups.load(), before);
+  // A connection wakes it and is served.
+  httplib::Client client{"127.0.0.1", s.port};
+  auto res = client.Get("/hello");
+  ASSERT_TRUE(res);
+  EXPECT_EQ(res->body, "hi");
+  EXPECT_GT(s.server->counters().loop_wakeups.load(), before);
+}
+
 TEST(HttpServer, KeepAlivePipeliningAndChunkedBodies) {
   Served s{HttpServerOptions{}};
   RawClient c{s.port};
