@@ -340,8 +340,9 @@ void FiberLoop::Impl::wait_for_events() {
     // the time each took to send, tens of microseconds apart, and are taken on one wake-up.
     // Only the heap's nodes due within the window are visited: a node due after it has no
     // descendant due before (the heap's order), so a wake-up reads the waits it takes and
-    // their children, not every wait outstanding (a full pass was 6 % of nxtloopd's CPU at
-    // 256 robots).
+    // their children, not every wait outstanding (at 256 robots this function's own share of
+    // nxtloopd's CPU went from 6.0 % to 4.8 %; most of what is left is the one load of each
+    // named fiber's `waiting`, a cache miss: bench/README.md).
     wake_at = timers.front().at;
     const auto window_end = wake_at + kCoalesceWindow;
     scan.clear();
