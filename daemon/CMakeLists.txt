@@ -21,6 +21,7 @@ add_library(nxtloop_daemon STATIC
   cli/info_command.cpp
   cli/run_command.cpp
   service/classroom_config.cpp
+  service/bounded_json.cpp
   service/classroom_robot.cpp
   service/http_api.cpp
   service/http_server.cpp

@@ -1,6 +1,8 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
 #include "daemon/loop/experiment.hpp"
 
+#include "control/motor_power.hpp"
+
 #include <fmt/format.h>
 
 #include <charconv>
@@ -256,9 +258,19 @@ double Experiment::seconds(Clock::time_point t) const noexcept {
   return std::chrono::duration<double>(t - origin_).count();
 }
 
+Result<void> Experiment::check_powers(double left, double right) {
+  if (control::is_motor_power(left) && control::is_motor_power(right)) return {};
+  ++refused_outputs_;
+  const auto text = fmt::format(
+      "the controller's command is not a motor power (left {}, right {}; expected finite numbers from -100 to "
+      "100): the run is stopped and its motors braked (check the controller and its gains)",
+      left, right);
+  return make_error(Errc::InvalidArgument, text.c_str());
+}
+
 Result<void> Experiment::drive(double left, double right) {
   auto state = [](std::uint8_t port, double power) {
-    return SetOutputState{port, static_cast<std::int8_t>(std::lround(std::clamp(power, -100.0, 100.0))),
+    return SetOutputState{port, control::to_motor_power(power),
                           static_cast<std::uint8_t>(output_mode::kMotorOn | output_mode::kBrake),
                           RegulationMode::Idle, 0, RunState::Running, 0};
   };
@@ -319,8 +331,9 @@ Result<void> Experiment::orientation_cycle(TelemetryRow& row) {
   if (!read) return read.error();
   row.fresh = read->fresh ? 1 : 0;
   const auto o = orientation_law(seconds(clock_.now()) + probe_.one_way_s, row);
-  row.power_a = std::lround(o.power_left);
-  row.power_b = std::lround(o.power_right);
+  if (auto ok = check_powers(o.power_left, o.power_right); !ok) return ok.error();
+  row.power_a = control::to_motor_power(o.power_left);
+  row.power_b = control::to_motor_power(o.power_right);
   return send_held(client_, [&]() -> Result<void> {
     if (auto d = drive(o.power_left, o.power_right); !d) return d.error();
     return ensure_compass_request();
@@ -364,6 +377,7 @@ Result<void> Experiment::path_cycle(TelemetryRow& row) {
     if (read->fresh) fuse_compass();
   }
   const auto [left_power, right_power] = path_law(row);
+  if (auto ok = check_powers(left_power, right_power); !ok) return ok.error();
   return send_held(client_, [&, left = left_power, right = right_power]() -> Result<void> {
     if (auto d = drive(left, right); !d) return d.error();
     if (compass) return ensure_compass_request();
@@ -410,8 +424,8 @@ std::pair<double, double> Experiment::path_law(TelemetryRow& row) {
   row.u = o.w_deg_s;
   row.error_in_deg = o.finished ? kNotMeasured : o.error_deg;
   row.u_ctl = o.finished ? kNotMeasured : o.u_ctl;
-  row.power_a = std::lround(o.power_left);
-  row.power_b = std::lround(o.power_right);
+  row.power_a = control::to_motor_power(o.power_left);
+  row.power_b = control::to_motor_power(o.power_right);
   if (o.finished) {
     finished_ = true;
     row.target_x_m = config_.waypoints.back().x();
@@ -644,10 +658,10 @@ Result<void> Experiment::helper_cycle(TelemetryRow& row) {
     }
     std::tie(left, right) = path_law(row);
   }
-  row.power_a = std::lround(left);
-  row.power_b = std::lround(right);
-  return helper_.drive(static_cast<int>(std::lround(std::clamp(left, -100.0, 100.0))),
-                       static_cast<int>(std::lround(std::clamp(right, -100.0, 100.0))));
+  if (auto ok = check_powers(left, right); !ok) return ok.error();
+  row.power_a = control::to_motor_power(left);
+  row.power_b = control::to_motor_power(right);
+  return helper_.drive(control::to_motor_power(left), control::to_motor_power(right));
 }
 
 std::optional<ExperimentKind> parse_experiment(std::string_view s) {

@@ -141,6 +141,8 @@ class Experiment {
   }
   // Cycles that had no new compass reading and used the previous one.
   std::uint64_t stale_samples() const noexcept { return stale_samples_; }
+  // Commands that were not a motor power (control/motor_power.hpp): each ends the run.
+  std::uint64_t refused_outputs() const noexcept { return refused_outputs_; }
   // The battery's voltage read at set-up, millivolts (0: not read).
   int battery_mv() const noexcept { return battery_mv_; }
   // Whether the helper runs the brick's side.
@@ -162,6 +164,8 @@ class Experiment {
   Result<void> orientation_cycle(TelemetryRow& row);
   Result<void> path_cycle(TelemetryRow& row);
   Result<void> drive(double left, double right);
+  // Ok if both are motor powers; else the error that ends the run (counted).
+  Result<void> check_powers(double left, double right);
   // The orientation law on the newest heading, its command taking effect at effect_s (the
   // loop's clock; the paper's law ignores it): fills the row's law columns.
   control::OrientationOutput orientation_law(double effect_s, TelemetryRow& row);
@@ -193,6 +197,7 @@ class Experiment {
   double heading_deg_ = 0.0;                // the newest compass reading
   protocol::Clock::time_point heading_at_{};  // and about when the brick took it
   std::uint64_t stale_samples_ = 0;
+  std::uint64_t refused_outputs_ = 0;
   protocol::Clock::time_point origin_{};
   LinkProbe probe_;
   struct CompassRead {

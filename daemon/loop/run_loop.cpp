@@ -130,6 +130,7 @@ RunReport run_experiment(Experiment& experiment, Clock& clock, TelemetryWriter& 
       }
       report.stale_samples = experiment.stale_samples();
       report.controller_not_a_number = experiment.controller_not_a_number();
+      report.refused_outputs = experiment.refused_outputs();
       report.helper = experiment.helper_active();
       report.helper_samples_lost = experiment.helper_samples_lost();
       report.helper_samples_skipped = experiment.helper_samples_skipped();

@@ -46,6 +46,7 @@ struct RunReport {
   std::uint64_t skipped_deadlines = 0;  // by the overrun policy
   std::uint64_t stale_samples = 0;      // cycles that reused the previous compass reading
   std::uint64_t controller_not_a_number = 0;  // a file's answers that were not a number (used as 0)
+  std::uint64_t refused_outputs = 0;  // commands that were not a motor power: the run ended on the first
   std::uint64_t timeouts = 0;  // replies lost or garbled (is_lost_reply), each costing its cycle
   double rate_hz = 0.0;       // the rate in use (chosen by the probe with rate_auto)
   LinkProbe probe;            // what set-up measured of the link

@@ -61,13 +61,42 @@ void ClassroomRobot::start_thread() {
 }
 
 void ClassroomRobot::begin_shut_down() {
+  std::vector<std::function<void(Stopped)>> waiters;
+  Stopped now{};
   {
     std::lock_guard lock{mutex_};
     shutting_down_ = true;
     want_run_ = false;
+    waiters = take_stop_waiters_locked();
+    now = {state_, motors_stopped_};
   }
   stop_run_ = SIGTERM;
   changed_.notify_all();
+  for (auto& w : waiters) w(now);
+}
+
+std::vector<std::function<void(ClassroomRobot::Stopped)>> ClassroomRobot::take_stop_waiters_locked() {
+  if (state_ == RobotState::Running && !shutting_down_) return {};
+  return std::exchange(stop_waiters_, {});
+}
+
+void ClassroomRobot::stop_then(std::function<void(Stopped)> done) {
+  stop();
+  Stopped now{};
+  {
+    std::lock_guard lock{mutex_};
+    if (state_ == RobotState::Running && !shutting_down_) {
+      stop_waiters_.push_back(std::move(done));
+      return;
+    }
+    now = {state_, motors_stopped_};
+  }
+  done(now);
+}
+
+ClassroomRobot::Stopped ClassroomRobot::snapshot_stopped() const {
+  std::lock_guard lock{mutex_};
+  return {state_, motors_stopped_};
 }
 
 void ClassroomRobot::shut_down() {
@@ -219,6 +248,13 @@ void ClassroomRobot::run() {
           state_ = RobotState::Ready;
         }
         changed_.notify_all();
+        if (auto waiters = take_stop_waiters_locked(); !waiters.empty()) {
+          // A stop that came as a run ended for new settings: answered now it does not run.
+          const Stopped now{state_, motors_stopped_};
+          lock.unlock();
+          for (auto& w : waiters) w(now);
+          lock.lock();
+        }
         changed_.wait(lock, [&] { return want_run_ || shutting_down_; });
         if (shutting_down_) return;
         s = settings_;
@@ -267,10 +303,17 @@ void ClassroomRobot::run() {
         logging::get("daemon.robot")->warn("{}: {}", settings_.name, last_error_);
       }, runtime_ ? &runtime_->drain : nullptr);
       if (!writer) {
-        std::lock_guard lock{mutex_};
-        state_ = RobotState::Faulted;
-        last_error_ = writer.error();
-        want_run_ = false;
+        std::vector<std::function<void(Stopped)>> waiters;
+        Stopped now{};
+        {
+          std::lock_guard lock{mutex_};
+          state_ = RobotState::Faulted;
+          last_error_ = writer.error();
+          want_run_ = false;
+          waiters = take_stop_waiters_locked();
+          now = {state_, motors_stopped_};
+        }
+        for (auto& w : waiters) w(now);
         continue;
       }
       // New settings restart the run with SIGUSR1: the helper stays running for the next one
@@ -301,9 +344,12 @@ void ClassroomRobot::run() {
       // The run's end is published before the CSV is drained and synced (a slow disk must
       // not hold a stop's answer), and without the lock while the writer finishes (its
       // thread takes the lock for each row).
+      std::vector<std::function<void(Stopped)>> waiters;
+      Stopped ended{};
       {
         std::lock_guard lock{mutex_};
         motors_stopped_ = report.motors_stopped;
+        metrics_.refused_outputs += report.refused_outputs;
         if (report.signal == SIGUSR1) {
           // new settings: run again at once, still running
         } else if (report.signal != 0) {
@@ -319,8 +365,11 @@ void ClassroomRobot::run() {
           link_lost = !report.motors_stopped;
           state_ = link_lost ? RobotState::Reconnecting : RobotState::Faulted;
         }
+        waiters = take_stop_waiters_locked();
+        ended = {state_, motors_stopped_};
       }
       changed_.notify_all();
+      for (auto& w : waiters) w(ended);
       (*writer)->finish();
       metrics_.csv_rows_lost += (*writer)->csv_counters().rows_lost;
       if (report.signal != 0 || report.ok) continue;

@@ -20,6 +20,7 @@
 #include <condition_variable>
 #include <chrono>
 #include <cstdint>
+#include <functional>
 #include <limits>
 #include <mutex>
 #include <optional>
@@ -69,6 +70,8 @@ struct RobotMetrics {
   std::atomic<std::uint64_t> skipped_deadlines{0}, stale_samples{0};
   // Replies lost or garbled (each costing its cycle); runs that failed with the brick answering.
   std::atomic<std::uint64_t> lost_replies{0}, faulted_runs{0};
+  // Commands that were not a motor power (not finite, or outside -100..100): each faulted its run.
+  std::atomic<std::uint64_t> refused_outputs{0};
   // Lateness histogram: protocol::kLatenessBucketsMs, then +Inf.
   std::atomic<std::uint64_t> buckets[protocol::kLatenessBucketsMs.size() + 1]{};
   std::atomic<double> lateness_sum_ms{0.0};
@@ -104,6 +107,12 @@ class ClassroomRobot {
     bool motors_stopped;
   };
   Stopped stop_and_wait(std::chrono::milliseconds timeout);
+  // stop(), and `done` called once the run has ended (at once if none runs), from the
+  // robot's thread or this one; nothing waits. A caller that wants a bound keeps its own
+  // (HttpApi answers a stop within a second with snapshot_stopped()).
+  void stop_then(std::function<void(Stopped)> done);
+  // The state now, and whether the last run's stop was confirmed by the brick.
+  Stopped snapshot_stopped() const;
   void set_target(double deg);
   void set_waypoints(std::vector<Eigen::Vector2d> w);
   void set_gains(double ge, double gr, double gu);
@@ -186,6 +195,9 @@ class ClassroomRobot {
   bool want_run_ = false;
   std::uint64_t settings_version_ = 0;  // bumped by every new setting
   bool shutting_down_ = false;
+  std::vector<std::function<void(Stopped)>> stop_waiters_;  // guarded by mutex_
+  // The waiters to call (outside the lock) now that the robot does not run; mutex_ held.
+  std::vector<std::function<void(Stopped)>> take_stop_waiters_locked();
   std::atomic<int> stop_run_{0};
   std::atomic<int> viewers_{0};
   std::atomic<std::int64_t> polled_at_ns_{std::numeric_limits<std::int64_t>::min() / 2};  // steady clock

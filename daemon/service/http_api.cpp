@@ -2,6 +2,7 @@
 #include "daemon/service/http_api.hpp"
 
 #include "daemon/cli/fuzzy_commands.hpp"
+#include "daemon/service/bounded_json.hpp"
 #include "daemon/service/http_server.hpp"
 #include "daemon/service/robot_commands.hpp"
 #include "daemon/service/robot_json.hpp"
@@ -11,6 +12,7 @@
 
 #include <array>
 #include <cmath>
+#include <map>
 #include <cstdlib>
 #include <filesystem>
 #include <optional>
@@ -55,26 +57,48 @@ void ok(httplib::Response& res, const json& body = {{"ok", true}}) {
   res.set_content(body.dump() + "\n", "application/json");
 }
 
-// The request body as a JSON object, or nullopt with the 400 answered.
-std::optional<json> object_body(const httplib::Request& req, httplib::Response& res) {
-  json body;
-  try {
-    body = json::parse(req.body);
-  } catch (const json::exception& e) {
-    // nlohmann's message after its "[json.exception.KIND.N] " tag: a syntax error (parse_error),
-    // or a number too large for a double, "number overflow parsing '1e309'" (out_of_range).
-    std::string why = e.what();
-    if (const auto tag = why.find("] "); tag != std::string::npos) why.erase(0, tag + 2);
-    const bool overflow = dynamic_cast<const json::out_of_range*>(&e) != nullptr;
-    error(res, 400,
-          (overflow ? "numbers must be finite: " : "the body must be a JSON object: ") + why);
-    return std::nullopt;
+// The request body as a JSON object (bounded: daemon/service/bounded_json.hpp), or why not.
+Result<json, std::string> object_body(std::string_view text) {
+  auto body = parse_bounded_json(text);
+  if (!body) return body.error();
+  if (!body->is_object()) return std::string{"the body must be a JSON object"};
+  return std::move(*body);
+}
+
+std::string error_json(const std::string& message) {
+  // The message may quote the request's bytes (a parse error's token): invalid UTF-8 replaced.
+  return json{{"error", message}}.dump(-1, ' ', false, json::error_handler_t::replace) + "\n";
+}
+
+// The dashboard's own files, read once at start (a few hundred KB): /static/ serves these
+// and nothing else, whole (never a range), by exact name.
+struct StaticFile {
+  std::string bytes;
+  const char* type;
+};
+std::map<std::string, StaticFile> load_dashboard(const std::string& dir) {
+  static const std::pair<const char*, const char*> kTypes[] = {
+      {".html", "text/html; charset=utf-8"}, {".js", "text/javascript; charset=utf-8"},
+      {".css", "text/css; charset=utf-8"},   {".json", "application/json"},
+      {".png", "image/png"},                 {".svg", "image/svg+xml"},
+      {".map", "application/json"},          {".txt", "text/plain; charset=utf-8"}};
+  std::map<std::string, StaticFile> files;
+  std::error_code ec;
+  for (auto it = std::filesystem::recursive_directory_iterator{dir, ec};
+       !ec && it != std::filesystem::recursive_directory_iterator{}; it.increment(ec)) {
+    if (!it->is_regular_file(ec) || it->file_size(ec) > (8u << 20)) continue;
+    const auto ext = it->path().extension().string();
+    const char* type = nullptr;
+    for (const auto& [e, t] : kTypes) {
+      if (ext == e) type = t;
+    }
+    if (type == nullptr) continue;
+    std::ifstream in{it->path(), std::ios::binary};
+    std::stringstream bytes;
+    bytes << in.rdbuf();
+    files.emplace("/" + std::filesystem::relative(it->path(), dir, ec).generic_string(), StaticFile{bytes.str(), type});
   }
-  if (!body.is_object()) {
-    error(res, 400, "the body must be a JSON object");
-    return std::nullopt;
-  }
-  return body;
+  return files;
 }
 
 // The methods a path of the API takes, or nullptr for a path that is not the API's.
@@ -240,10 +264,22 @@ HttpApi::HttpApi(const ServerSettings& settings, std::vector<std::unique_ptr<Cla
   for (std::size_t i = 0; i < robots_.size(); ++i) caches_.push_back(std::make_unique<EventCache>());
   HttpServerOptions options;
   options.max_streams = settings.max_streams;
+  options.max_connections_per_client = settings.max_connections_per_client;
   options.tls_cert_file = settings.tls_cert_file;
   options.tls_key_file = settings.tls_key_file;
-  server_ = std::make_unique<HttpServer>(*router_, options,
-                                         [this](const RequestHead& head) { return open_stream(head); });
+  HttpHooks hooks;
+  hooks.open_stream = [this](const RequestHead& head) { return open_stream(head); };
+  hooks.authorised = [this](const RequestHead& head) { return authorised(head.header("authorization")); };
+  hooks.control = [this](const RequestHead& head, std::string_view body, Respond respond) {
+    return handle_control(head, body, std::move(respond));
+  };
+  // A controller's check (up to its budget, control/fuzzylite_controller.hpp) and a
+  // surface's drawing (a Python process) on a worker of their own.
+  hooks.slow = [](const RequestHead& head) {
+    return head.path.ends_with("/controller") || head.path.ends_with("/surface.png");
+  };
+  hooks.tick = [this] { expire_stops(); };
+  server_ = std::make_unique<HttpServer>(*router_, options, std::move(hooks));
   auto& s = *router_;
   s.set_payload_max_length(16 * 1024);
   s.set_pre_routing_handler([this](const httplib::Request& req, httplib::Response& res) {
@@ -259,13 +295,16 @@ HttpApi::HttpApi(const ServerSettings& settings, std::vector<std::unique_ptr<Cla
   });
 
   const std::string dir = dashboard_dir();
-  s.set_mount_point("/static", dir);
-  s.Get("/", [dir](const httplib::Request&, httplib::Response& res) {
-    std::ifstream f{dir + "/index.html"};
-    if (!f) return error(res, 500, "the dashboard is not installed (" + dir + ")");
-    std::stringstream page;
-    page << f.rdbuf();
-    res.set_content(page.str(), "text/html; charset=utf-8");
+  auto files = std::make_shared<const std::map<std::string, StaticFile>>(load_dashboard(dir));
+  s.Get(R"(/static/(.+))", [files](const httplib::Request& req, httplib::Response& res) {
+    const auto f = files->find("/" + std::string{req.matches[1]});
+    if (f == files->end()) return error(res, 404, "no such file");
+    res.set_content(f->second.bytes, f->second.type);
+  });
+  s.Get("/", [files, dir](const httplib::Request&, httplib::Response& res) {
+    const auto f = files->find("/index.html");
+    if (f == files->end()) return error(res, 500, "the dashboard is not installed (" + dir + ")");
+    res.set_content(f->second.bytes, f->second.type);
   });
 
   // What the dashboard reads first: whether to read the class from a broker.
@@ -327,9 +366,9 @@ HttpApi::HttpApi(const ServerSettings& settings, std::vector<std::unique_ptr<Cla
            const std::string verb = req.matches[2];
            json body = json::object();
            if (verb != "start" && verb != "stop") {
-             const auto parsed = object_body(req, res);
-             if (!parsed) return;
-             body = *parsed;
+             auto parsed = object_body(req.body);
+             if (!parsed) return error(res, 400, parsed.error());
+             body = std::move(*parsed);
            }
            const auto answer = run_robot_command(*r, verb, body);
            if (answer.status != 200) return error(res, answer.status, answer.error);
@@ -354,6 +393,8 @@ HttpApi::HttpApi(const ServerSettings& settings, std::vector<std::unique_ptr<Cla
     for (auto& r : robots_) out += fmt::format("nxtloop_lost_replies_total{{robot=\"{}\"}} {}\n", r->name(), r->metrics().lost_replies.load());
     family("faulted_runs_total", "counter", "Runs that failed while the brick answered (then tried again).");
     for (auto& r : robots_) out += fmt::format("nxtloop_faulted_runs_total{{robot=\"{}\"}} {}\n", r->name(), r->metrics().faulted_runs.load());
+    family("refused_outputs_total", "counter", "Controller commands that were not a motor power (the run faulted, motors stopped).");
+    for (auto& r : robots_) out += fmt::format("nxtloop_refused_outputs_total{{robot=\"{}\"}} {}\n", r->name(), r->metrics().refused_outputs.load());
     family("link_errors_total", "counter", "Failed connections and runs ended by the link.");
     for (auto& r : robots_) out += fmt::format("nxtloop_link_errors_total{{robot=\"{}\"}} {}\n", r->name(), r->metrics().link_errors.load());
     family("reconnects_total", "counter", "Links opened again after being lost.");
@@ -401,7 +442,64 @@ HttpApi::HttpApi(const ServerSettings& settings, std::vector<std::unique_ptr<Cla
   });
 }
 
-HttpApi::~HttpApi() { stop(); }
+HttpApi::~HttpApi() {
+  stop();
+  life_.reset();
+}
+
+bool HttpApi::handle_control(const RequestHead& head, std::string_view body, std::function<void(int, std::string)> respond) {
+  static const std::regex control{R"(/api/robots/([^/]+)/(start|stop|setpoint|gains))"};
+  std::smatch m;
+  if (head.method != "POST" || !std::regex_match(head.path, m, control)) return false;
+  if (!authorised(head.header("authorization"))) {
+    respond(401, error_json("this server needs \"Authorization: Bearer <token>\""));
+    return true;
+  }
+  auto* r = find(m[1]);
+  if (r == nullptr) {
+    respond(404, error_json(fmt::format("no robot named '{}'", std::string{m[1]})));
+    return true;
+  }
+  const std::string verb = m[2];
+  if (verb == "stop") {
+    {
+      std::lock_guard lock{stops_mutex_};
+      pending_stops_.push_back({r, respond, std::chrono::steady_clock::now() + kStopAnswerBound});
+    }
+    r->stop_then([respond, life = std::weak_ptr<int>{life_}](ClassroomRobot::Stopped stopped) {
+      if (life.lock()) respond(200, stop_answer(stopped).dump() + "\n");
+    });
+    return true;
+  }
+  json parsed = json::object();
+  if (verb != "start") {
+    auto b = object_body(body);
+    if (!b) {
+      respond(400, error_json(b.error()));
+      return true;
+    }
+    parsed = std::move(*b);
+  }
+  const auto answer = run_robot_command(*r, verb, parsed);
+  respond(answer.status, answer.status == 200 ? answer.body.dump() + "\n" : error_json(answer.error));
+  return true;
+}
+
+// Stops whose run has not ended within kStopAnswerBound are answered with the state then
+// (a robot that does not answer shows it in "state" and "last_error"); a second answer to one
+// already given is dropped by the server.
+void HttpApi::expire_stops() {
+  const auto now = std::chrono::steady_clock::now();
+  std::vector<PendingStop> due;
+  {
+    std::lock_guard lock{stops_mutex_};
+    const auto split = std::partition(pending_stops_.begin(), pending_stops_.end(),
+                                      [&](const PendingStop& p) { return p.deadline > now; });
+    due.assign(std::make_move_iterator(split), std::make_move_iterator(pending_stops_.end()));
+    pending_stops_.erase(split, pending_stops_.end());
+  }
+  for (auto& p : due) p.respond(200, stop_answer(p.robot->snapshot_stopped()).dump() + "\n");
+}
 
 ClassroomRobot* HttpApi::find(const std::string& name) {
   for (auto& r : robots_) {

@@ -14,9 +14,12 @@
 // The sockets, streams, timeouts and the order requests are served in: daemon/service/http_server.hpp.
 #pragma once
 
+#include <chrono>
+#include <functional>
 #include <memory>
 #include <mutex>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "daemon/service/classroom_config.hpp"
@@ -58,6 +61,19 @@ class HttpApi {
 
  private:
   StreamOpening open_stream(const RequestHead& head);
+  // Start, stop, setpoint and gains, answered on the server's loop with no worker
+  // (HttpHooks::control); a stop answers when the run has ended, or after kStopAnswerBound.
+  bool handle_control(const RequestHead& head, std::string_view body, std::function<void(int, std::string)> respond);
+  void expire_stops();
+  static constexpr std::chrono::milliseconds kStopAnswerBound{1000};
+  struct PendingStop {
+    ClassroomRobot* robot;
+    std::function<void(int, std::string)> respond;
+    std::chrono::steady_clock::time_point deadline;
+  };
+  std::mutex stops_mutex_;
+  std::vector<PendingStop> pending_stops_;
+  std::shared_ptr<int> life_ = std::make_shared<int>(0);  // a stop's late answer checks it
   bool authorised(const std::string& authorization) const;
   ClassroomRobot* find(const std::string& name);
   ClassroomRobot* robot_or_404(const httplib::Request& req, httplib::Response& res);

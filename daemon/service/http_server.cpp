@@ -17,6 +17,7 @@
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
+#include <cctype>
 #include <cerrno>
 #include <chrono>
 #include <condition_variable>
@@ -74,6 +75,19 @@ std::string percent_decode(std::string_view s) {
 
 bool all_digits(std::string_view s) {
   return !s.empty() && s.size() <= 18 && std::all_of(s.begin(), s.end(), [](char c) { return c >= '0' && c <= '9'; });
+}
+
+// RFC 9110 5.6.2: a header's name is a token.
+bool is_tchar(unsigned char c) {
+  return std::isalnum(c) != 0 || std::string_view{"!#$%&'*+-.^_`|~"}.find(static_cast<char>(c)) != std::string_view::npos;
+}
+
+// A control character (C0 or DEL); `tab_ok` for header values (RFC 9110 5.5: HTAB is whitespace).
+bool has_control(std::string_view s, bool tab_ok) {
+  return std::any_of(s.begin(), s.end(), [&](char ch) {
+    const auto c = static_cast<unsigned char>(ch);
+    return (c < 0x20 && !(tab_ok && c == '\t')) || c == 0x7f;
+  });
 }
 
 RequestExtent fail(int status, std::string why) {
@@ -173,6 +187,8 @@ RequestExtent request_extent(std::string_view b, std::size_t max_head, std::size
       x.head.target = std::string{line.substr(sp1 + 1, sp2 - sp1 - 1)};
       const auto version = line.substr(sp2 + 1);
       if (version != "HTTP/1.1" && version != "HTTP/1.0") return fail(400, "HTTP/1.1 or HTTP/1.0 only");
+      x.head.version = std::string{version};
+      if (has_control(x.head.target, false)) return fail(400, "a control character in the request target");
       if (x.head.target.front() == '?') return fail(400, "a request target without a path");
       // The methods the router knows (cpp-httplib's request line); any other is refused here.
       static const std::string_view known[] = {"GET", "HEAD", "POST", "PUT", "DELETE", "OPTIONS", "PATCH", "TRACE"};
@@ -180,6 +196,8 @@ RequestExtent request_extent(std::string_view b, std::size_t max_head, std::size
         return fail(405, fmt::format("this server takes GET, HEAD and POST, not {}", x.head.method));
       }
       x.head.path = percent_decode(x.head.target.substr(0, x.head.target.find('?')));
+      // %00 and the like: a path names a file or a robot, and neither holds one.
+      if (has_control(x.head.path, false)) return fail(400, "a control character in the path");
       continue;
     }
     if (line.empty()) continue;
@@ -187,8 +205,13 @@ RequestExtent request_extent(std::string_view b, std::size_t max_head, std::size
     const auto colon = line.find(':');
     if (colon == std::string_view::npos || colon == 0) return fail(400, "a header line without a name");
     if (line[colon - 1] == ' ' || line[colon - 1] == '\t') return fail(400, "whitespace before a header's colon");
-    auto name = lower(trim(line.substr(0, colon)));
+    const auto raw_name = line.substr(0, colon);
+    if (!std::all_of(raw_name.begin(), raw_name.end(), [](char c) { return is_tchar(static_cast<unsigned char>(c)); })) {
+      return fail(400, "a header name that is not a token (a control character, a space or a separator in it)");
+    }
+    auto name = lower(raw_name);
     auto value = std::string{trim(line.substr(colon + 1))};
+    if (has_control(value, true)) return fail(400, "a control character in a header's value");
     if (name == "content-length") {
       if (lengths++ > 0 && value != content_length) return fail(400, "two different Content-Length headers");
       content_length = value;
@@ -204,6 +227,8 @@ RequestExtent request_extent(std::string_view b, std::size_t max_head, std::size
     if (transfer_encoding != "chunked") return fail(400, "Transfer-Encoding other than chunked");
     auto c = chunked_extent(b, body_start, max_body, max_head);
     c.head = std::move(x.head);
+    c.body_start = body_start;
+    c.chunked = true;
     return c;
   }
   std::size_t length = 0;
@@ -212,6 +237,7 @@ RequestExtent request_extent(std::string_view b, std::size_t max_head, std::size
     length = std::stoull(content_length);
     if (length > max_body) return fail(413, fmt::format("request body over {} KiB", max_body / 1024));
   }
+  x.body_start = body_start;
   x.length = body_start + length;
   x.complete = b.size() >= x.length;
   return x;
@@ -244,6 +270,19 @@ std::string json_error(const std::string& message) {
 std::string loop_response(int status, const std::string& body, const std::string& extra_headers = {}) {
   return fmt::format("HTTP/1.1 {} {}\r\nContent-Type: application/json\r\nContent-Length: {}\r\n{}Connection: close\r\n\r\n{}",
                      status, reason(status), body.size(), extra_headers, body);
+}
+
+// A control hook's answer: kept alive unless the client asked otherwise.
+std::string control_response(int status, const std::string& body, bool close) {
+  return fmt::format("HTTP/1.1 {} {}\r\nContent-Type: application/json\r\nContent-Length: {}\r\n{}\r\n{}", status,
+                     reason(status), body.size(), close ? "Connection: close\r\n" : "", body);
+}
+
+bool wants_close(const RequestHead& head) {
+  std::string connection = head.header("connection");
+  for (auto& ch : connection) ch = static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
+  if (head.version == "HTTP/1.0") return connection.find("keep-alive") == std::string::npos;
+  return connection.find("close") != std::string::npos;
 }
 
 // The request, as a stream cpp-httplib's parser reads from and its writer writes into.
@@ -290,7 +329,8 @@ struct Connection {
   bool close_after_write = false;
   bool tls_read_wants_write = false, tls_write_wants_read = false, tls_failed = false;
   bool peer_closed = false;  // the client half-closed after its request: answer it, then close
-  Clock::time_point request_began{}, last_progress{};
+  bool trusted = false;      // a request of it showed a valid token (HttpHooks::authorised)
+  Clock::time_point accepted{}, request_began{}, last_progress{};
   std::unique_ptr<EventStream> stream;
   std::uint32_t interest = 0;
   bool counted_stream = false;
@@ -305,6 +345,26 @@ struct Job {
   int port;
 };
 
+// Range and If-Range renamed in a request's head (same length: the bytes after them stay
+// where they are), so that the router answers whole: cpp-httplib builds a multi-range
+// answer in memory, range by range (2 500 ranges of a 345 KB file: 864 MB). RFC 9110 14.2
+// lets a server ignore Range.
+void ignore_ranges(std::string& request, std::size_t head_end) {
+  std::size_t at = request.find("\r\n");
+  while (at != std::string::npos && at < head_end) {
+    const std::size_t line = at + 2;
+    for (std::string_view name : {"range:", "if-range:"}) {
+      if (line + name.size() > request.size()) continue;
+      bool same = true;
+      for (std::size_t i = 0; i < name.size() && same; ++i) {
+        same = std::tolower(static_cast<unsigned char>(request[line + i])) == name[i];
+      }
+      if (same) request.replace(line, 2, "x-");  // "x-nge:", "x--range:": headers nobody reads
+    }
+    at = request.find("\r\n", line);
+  }
+}
+
 struct Done {
   std::uint64_t id;
   int fd;
@@ -318,24 +378,26 @@ struct HttpServer::Impl {
   HttpServer& self;
   HttpRouter& router;
   HttpServerOptions opt;
-  StreamOpener opener;
+  HttpHooks hooks;
   int listen_fd = -1, epoll_fd = -1, wake_fd = -1;
   SSL_CTX* tls = nullptr;
   std::unordered_map<int, std::unique_ptr<Connection>> conns;
+  std::unordered_map<std::string, std::size_t> per_client;  // open connections of each address
   std::uint64_t next_id = 1;
   std::atomic<bool> stopping{false};
 
-  // The workers' queues: control first.
+  // The workers' queues: control first; the slow lane has workers of its own.
   std::mutex jobs_mutex;
-  std::condition_variable jobs_cv;
-  std::deque<Job> control, queries;
+  std::condition_variable jobs_cv, slow_cv;
+  std::deque<Job> control, queries, slow;
   bool workers_quit = false;
   std::vector<std::thread> workers;
+  std::atomic<int> busy{0};  // workers running a request now
   std::mutex done_mutex;
   std::vector<Done> done;
 
-  Impl(HttpServer& s, HttpRouter& r, HttpServerOptions o, StreamOpener op)
-      : self(s), router(r), opt(std::move(o)), opener(std::move(op)) {}
+  Impl(HttpServer& s, HttpRouter& r, HttpServerOptions o, HttpHooks h)
+      : self(s), router(r), opt(std::move(o)), hooks(std::move(h)) {}
 
   ~Impl() {
     {
@@ -343,6 +405,7 @@ struct HttpServer::Impl {
       workers_quit = true;
     }
     jobs_cv.notify_all();
+    slow_cv.notify_all();
     for (auto& w : workers) w.join();
     for (auto& [fd, c] : conns) drop(*c, false);
     conns.clear();
@@ -357,16 +420,21 @@ struct HttpServer::Impl {
     [[maybe_unused]] auto n = ::write(wake_fd, &one, sizeof one);
   }
 
-  void worker() {
+  void worker(bool slow_lane) {
     for (;;) {
       Job job;
       {
         std::unique_lock lock{jobs_mutex};
-        jobs_cv.wait(lock, [&] { return workers_quit || !control.empty() || !queries.empty(); });
+        if (slow_lane) {
+          slow_cv.wait(lock, [&] { return workers_quit || !slow.empty(); });
+        } else {
+          jobs_cv.wait(lock, [&] { return workers_quit || !control.empty() || !queries.empty(); });
+        }
         if (workers_quit) return;
-        auto& q = control.empty() ? queries : control;
+        auto& q = slow_lane ? slow : control.empty() ? queries : control;
         job = std::move(q.front());
         q.pop_front();
+        ++busy;
       }
       Done d{job.id, job.fd, {}, false};
       MemoryStream strm{job.request, d.response, job.ip, job.port, job.fd};
@@ -377,8 +445,18 @@ struct HttpServer::Impl {
         std::lock_guard lock{done_mutex};
         done.push_back(std::move(d));
       }
+      --busy;
       wake();
     }
+  }
+
+  // An answer from any thread (the control hook's), for connection `id` on `fd`.
+  void post(std::uint64_t id, int fd, std::string response, bool close) {
+    {
+      std::lock_guard lock{done_mutex};
+      done.push_back(Done{id, fd, std::move(response), close});
+    }
+    wake();
   }
 
   // ---- socket I/O, plain or TLS: >0 bytes, 0 the peer closed, -1 would block, -2 failed.
@@ -432,6 +510,7 @@ struct HttpServer::Impl {
   void drop(Connection& c, bool count = true) {
     if (c.counted_stream) self.counters_.streams.fetch_sub(1, std::memory_order_relaxed);
     if (count) self.counters_.connections.fetch_sub(1, std::memory_order_relaxed);
+    if (auto it = per_client.find(c.ip); it != per_client.end() && --it->second == 0) per_client.erase(it);
     c.stream.reset();
     if (c.ssl) {
       // One close_notify, not waited for, and only on a session that is up and sound.
@@ -520,7 +599,8 @@ struct HttpServer::Impl {
                                 x.error_status == 405 ? "Allow: GET, HEAD, POST\r\n" : "");
       }
       if (!x.complete) return;
-      auto opening = opener ? opener(x.head) : StreamOpening{};
+      if (!c.trusted && hooks.authorised(x.head)) c.trusted = true;
+      auto opening = hooks.open_stream ? hooks.open_stream(x.head) : StreamOpening{};
       if (opening.status != 0 && opening.status != 200) {
         c.out += loop_response(opening.status, opening.error_body);
         c.close_after_write = true;
@@ -549,18 +629,47 @@ struct HttpServer::Impl {
         if (!c.stream->poll(c.out)) c.close_after_write = true;
         return;
       }
-      Job job{c.id, c.fd, c.in.substr(0, x.length), c.ip, c.port};
-      c.in.erase(0, x.length);
-      c.request_began = Clock::now();
-      c.state = State::Working;
       const bool is_control = x.head.method == "POST";
       (is_control ? self.counters_.control_requests : self.counters_.query_requests)
           .fetch_add(1, std::memory_order_relaxed);
+      if (is_control && !x.chunked && hooks.control) {
+        // Answered without a worker: the hook answers now or later, from any thread.
+        const auto id = c.id;
+        const int fd = c.fd;
+        const bool close = wants_close(x.head);
+        const std::string_view body = std::string_view{c.in}.substr(x.body_start, x.length - x.body_start);
+        auto answered = std::make_shared<std::atomic<bool>>(false);
+        Respond respond = [this, id, fd, close, answered](int status, std::string json_body) {
+          if (answered->exchange(true)) return;
+          post(id, fd, control_response(status, json_body, close), close);
+        };
+        if (hooks.control(x.head, body, std::move(respond))) {
+          self.counters_.loop_answered.fetch_add(1, std::memory_order_relaxed);
+          c.in.erase(0, x.length);
+          c.request_began = Clock::now();
+          c.state = State::Working;
+          return;
+        }
+      }
+      Job job{c.id, c.fd, c.in.substr(0, x.length), c.ip, c.port};
+      ignore_ranges(job.request, x.body_start);
+      c.in.erase(0, x.length);
+      c.request_began = Clock::now();
+      const bool is_slow = hooks.slow && hooks.slow(x.head);
       {
         std::lock_guard lock{jobs_mutex};
-        (is_control ? control : queries).push_back(std::move(job));
+        if (is_slow && slow.size() >= opt.max_slow_queue) {
+          self.counters_.refused_slow.fetch_add(1, std::memory_order_relaxed);
+          return answer_and_close(c, 503,
+                                  json_error(fmt::format("{} uploads are waiting to be checked, the most this server "
+                                                         "queues; try again later",
+                                                         opt.max_slow_queue)),
+                                  "Retry-After: 5\r\n");
+        }
+        c.state = State::Working;
+        (is_slow ? slow : is_control ? control : queries).push_back(std::move(job));
       }
-      jobs_cv.notify_one();
+      (is_slow ? slow_cv : jobs_cv).notify_one();
     }
   }
 
@@ -599,9 +708,24 @@ struct HttpServer::Impl {
         if (errno == EMFILE || errno == ENFILE) pause_accepting();
         return;  // else EAGAIN, or a connection gone before it was taken
       }
-      if (conns.size() >= opt.max_connections) {
+      char host[NI_MAXHOST] = "", serv[NI_MAXSERV] = "";
+      std::string ip;
+      int port = 0;
+      if (::getnameinfo(reinterpret_cast<sockaddr*>(&addr), len, host, sizeof host, serv, sizeof serv,
+                        NI_NUMERICHOST | NI_NUMERICSERV) == 0) {
+        ip = host;
+        port = std::atoi(serv);
+      }
+      // Room for the new connection: past a limit, the oldest connection that has not shown
+      // a token (of this address at its own limit, of any address at the server's) is closed;
+      // with none to close, the new one is refused.
+      const bool client_full = per_client.count(ip) != 0 && per_client[ip] >= opt.max_connections_per_client;
+      const bool server_full = conns.size() >= opt.max_connections;
+      if ((client_full || server_full) && !evict_oldest_untrusted(client_full ? &ip : nullptr)) {
         self.counters_.refused_connections.fetch_add(1, std::memory_order_relaxed);
-        const auto r = loop_response(503, json_error("too many connections"), "Retry-After: 5\r\n");
+        const auto r = loop_response(
+            503, json_error(client_full ? "too many connections from this address" : "too many connections"),
+            "Retry-After: 5\r\n");
         [[maybe_unused]] auto n = ::send(fd, r.data(), r.size(), MSG_NOSIGNAL | MSG_DONTWAIT);
         ::close(fd);
         continue;
@@ -611,13 +735,11 @@ struct HttpServer::Impl {
       auto c = std::make_unique<Connection>();
       c->fd = fd;
       c->id = next_id++;
-      char host[NI_MAXHOST] = "", serv[NI_MAXSERV] = "";
-      if (::getnameinfo(reinterpret_cast<sockaddr*>(&addr), len, host, sizeof host, serv, sizeof serv,
-                        NI_NUMERICHOST | NI_NUMERICSERV) == 0) {
-        c->ip = host;
-        c->port = std::atoi(serv);
-      }
-      c->last_progress = c->request_began = Clock::now();
+      c->ip = std::move(ip);
+      c->port = port;
+      c->trusted = !hooks.authorised;  // a server that knows no token trusts every connection
+      ++per_client[c->ip];
+      c->accepted = c->last_progress = c->request_began = Clock::now();
       if (tls) {
         c->ssl = SSL_new(tls);
         SSL_set_fd(c->ssl, fd);
@@ -632,6 +754,20 @@ struct HttpServer::Impl {
       self.counters_.connections.fetch_add(1, std::memory_order_relaxed);
       conns.emplace(fd, std::move(c));
     }
+  }
+
+  // Closes the oldest connection that has not shown a valid token and holds no worker (of
+  // address `ip`, or of any when null); false if there is none.
+  bool evict_oldest_untrusted(const std::string* ip) {
+    Connection* oldest = nullptr;
+    for (auto& [fd, c] : conns) {
+      if (c->trusted || c->state == State::Working || (ip != nullptr && c->ip != *ip)) continue;
+      if (oldest == nullptr || c->id < oldest->id) oldest = c.get();
+    }
+    if (oldest == nullptr) return false;
+    self.counters_.evicted.fetch_add(1, std::memory_order_relaxed);
+    close_conn(oldest->fd);
+    return true;
   }
 
   bool listen_paused = false;
@@ -674,6 +810,10 @@ struct HttpServer::Impl {
     std::vector<int> gone;
     for (auto& [fd, cp] : conns) {
       auto& c = *cp;
+      // Before a valid token, a shorter deadline: a client holding connections open without
+      // one (idle, or a byte at a time) holds each for at most untrusted_timeout_s.
+      const double request_timeout = c.trusted ? opt.request_timeout_s : std::min(opt.request_timeout_s, opt.untrusted_timeout_s);
+      const double idle_timeout = c.trusted ? opt.idle_timeout_s : std::min(opt.idle_timeout_s, opt.untrusted_timeout_s);
       if (c.state == State::Streaming && !c.close_after_write) {
         if (c.pending() > opt.stream_backlog_bytes) {
           self.counters_.slow_readers_cut.fetch_add(1, std::memory_order_relaxed);
@@ -691,15 +831,16 @@ struct HttpServer::Impl {
       if (c.pending() > 0 && now - c.last_progress > secs(opt.write_timeout_s)) {
         self.counters_.slow_readers_cut.fetch_add(1, std::memory_order_relaxed);
         gone.push_back(fd);
-      } else if (c.state == State::Reading && !c.in.empty() && now - c.request_began > secs(opt.request_timeout_s)) {
+      } else if (c.state == State::Reading && !c.in.empty() && now - c.request_began > secs(request_timeout)) {
         self.counters_.timed_out.fetch_add(1, std::memory_order_relaxed);
-        answer_and_close(c, 408, json_error(fmt::format("the request did not arrive within {} s", opt.request_timeout_s)));
+        answer_and_close(c, 408, json_error(fmt::format("the request did not arrive within {} s", request_timeout)));
         if (!pump(c)) gone.push_back(fd);
-      } else if (c.state == State::Reading && c.in.empty() && now - c.last_progress > secs(opt.idle_timeout_s)) {
+      } else if (c.state == State::Reading && c.in.empty() && now - c.last_progress > secs(idle_timeout)) {
         gone.push_back(fd);
       }
     }
     for (int fd : gone) close_conn(fd);
+    if (hooks.tick) hooks.tick();
   }
 
   void loop() {
@@ -741,7 +882,21 @@ struct HttpServer::Impl {
 };
 
 HttpServer::HttpServer(HttpRouter& router, HttpServerOptions options, StreamOpener opener)
-    : impl_(std::make_unique<Impl>(*this, router, std::move(options), std::move(opener))) {}
+    : HttpServer(router, std::move(options), HttpHooks{std::move(opener), {}, {}, {}, {}}) {}
+
+HttpServer::HttpServer(HttpRouter& router, HttpServerOptions options, HttpHooks hooks)
+    : impl_(std::make_unique<Impl>(*this, router, std::move(options), std::move(hooks))) {}
+
+bool HttpServer::quiesce(std::chrono::milliseconds bound) {
+  auto& m = *impl_;
+  {
+    std::lock_guard lock{m.jobs_mutex};
+    m.control.clear(), m.queries.clear(), m.slow.clear();  // not begun: never will be
+  }
+  const auto end = std::chrono::steady_clock::now() + bound;
+  while (m.busy.load() > 0 && std::chrono::steady_clock::now() < end) std::this_thread::sleep_for(std::chrono::milliseconds{10});
+  return m.busy.load() == 0;
+}
 
 HttpServer::~HttpServer() = default;
 
@@ -755,6 +910,9 @@ Result<int, std::string> HttpServer::bind(const std::string& host, int port) {
   if (!m.opt.tls_cert_file.empty()) {
     m.tls = SSL_CTX_new(TLS_server_method());
     SSL_CTX_set_min_proto_version(m.tls, TLS1_2_VERSION);
+    // A client's renegotiation costs the server a handshake each time it asks (TLS 1.2;
+    // TLS 1.3 has none).
+    SSL_CTX_set_options(m.tls, SSL_OP_NO_RENEGOTIATION);
     const auto ssl_error = [] {
       char text[256] = "";
       ERR_error_string_n(ERR_get_error(), text, sizeof text);
@@ -783,7 +941,10 @@ Result<int, std::string> HttpServer::bind(const std::string& host, int port) {
     ev.data.fd = fd;
     ::epoll_ctl(m.epoll_fd, EPOLL_CTL_ADD, fd, &ev);
   }
-  for (int i = 0; i < std::max(1, m.opt.workers); ++i) m.workers.emplace_back([&m] { m.worker(); });
+  for (int i = 0; i < std::max(1, m.opt.workers); ++i) m.workers.emplace_back([&m] { m.worker(false); });
+  if (m.hooks.slow) {
+    for (int i = 0; i < std::max(1, m.opt.slow_workers); ++i) m.workers.emplace_back([&m] { m.worker(true); });
+  }
   return bound;
 }
 

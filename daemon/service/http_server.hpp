@@ -8,14 +8,27 @@
 //   - a client that sends slowly or reads slowly holds nothing but its own buffer, and is cut
 //     off after request_timeout_s (408) or write_timeout_s, or when its stream's backlog
 //     passes stream_backlog_bytes;
-//   - control requests (every POST: stop, start, setpoint, gains) go to the workers ahead of
-//     queries (GET), so that a stop is never queued behind the dashboard's polling.
+//   - control requests (stop, start, setpoint, gains) are answered by the loop itself through
+//     the control hook (HttpHooks::control), with no worker: a stop never waits behind a busy
+//     worker, whatever the clients made the workers do. Other POSTs go to the workers ahead
+//     of queries (GET); requests the slow hook names (a controller's upload, whose check can
+//     take up to its budget) go to a worker of their own (slow_workers), at most
+//     max_slow_queue waiting, then 503;
+//   - a client cannot take every connection: at most max_connections_per_client from one
+//     address, and a connection that has not yet shown a valid token (HttpHooks::authorised)
+//     has untrusted_timeout_s to send each request whole and to stay idle; when either limit
+//     is reached, the oldest such connection (of that address, or of any) is closed to make
+//     room for the new one, so an authenticated request always finds a connection;
+//   - what reaches the router is bounded and plain: header names are tokens, no control
+//     character in a header value or the path, Range and If-Range are ignored (renamed before
+//     the router sees them: whole answers only, never a multi-range one).
 // Requests are HTTP/1.1 (1.0 answered too), keep-alive, bodies by Content-Length or chunked.
 #pragma once
 
 #include <httplib.h>
 
 #include <atomic>
+#include <chrono>
 #include <cstdint>
 #include <functional>
 #include <memory>
@@ -31,7 +44,11 @@ namespace nxtloop::daemon {
 struct HttpServerOptions {
   int workers = 4;
   std::size_t max_streams = 256;
-  std::size_t max_connections = 1024;     // past it a new connection gets 503 and is closed
+  std::size_t max_connections = 1024;     // past it the oldest untrusted one is closed, or the new one gets 503
+  std::size_t max_connections_per_client = 32;  // from one address, the same way
+  double untrusted_timeout_s = 2.0;       // before a valid token: each request whole, and idle, within this
+  int slow_workers = 1;                   // for the requests the slow hook names
+  std::size_t max_slow_queue = 8;         // slow requests waiting for it, past which 503
   double request_timeout_s = 10.0;        // from a request's first byte to its last: else 408
   double idle_timeout_s = 5.0;            // a kept-alive connection with no request
   double write_timeout_s = 10.0;          // a reader that takes no byte for this long is cut off
@@ -45,6 +62,7 @@ struct HttpServerOptions {
 // A request's line and headers, as the loop read them (before any worker sees the request).
 struct RequestHead {
   std::string method, target, path;  // path: the target without its query, %XX decoded
+  std::string version;               // HTTP/1.1 or HTTP/1.0
   std::vector<std::pair<std::string, std::string>> headers;  // names in lower case
   std::string header(std::string_view lower_name) const;
 };
@@ -79,12 +97,37 @@ struct HttpCounters {
   std::atomic<std::uint64_t> timed_out{0}, slow_readers_cut{0};
   std::atomic<std::uint64_t> control_requests{0}, query_requests{0};
   std::atomic<std::uint64_t> loop_wakeups{0};  // returns of the server loop's epoll_wait
+  std::atomic<std::uint64_t> loop_answered{0};  // requests the control hook answered (no worker)
+  std::atomic<std::uint64_t> evicted{0};        // untrusted connections closed to make room
+  std::atomic<std::uint64_t> refused_slow{0};   // slow requests refused: their queue was full
+};
+
+// The answer to a request the control hook took: call once, from any thread, with the status
+// and the JSON body; a connection gone meanwhile drops it.
+using Respond = std::function<void(int status, std::string json_body)>;
+
+// What the service tells the loop, each called on the loop's thread (so: quick, never
+// blocking). Every one may be empty.
+struct HttpHooks {
+  using StreamOpener = std::function<StreamOpening(const RequestHead&)>;
+  StreamOpener open_stream;
+  // Whether the request shows a valid token (true for every request when there is no token):
+  // such a connection is trusted from then on.
+  std::function<bool(const RequestHead&)> authorised;
+  // A whole request with its body (Content-Length only; a chunked one goes to the router):
+  // true if taken, and then `respond` is called once, now or later. Must not block.
+  std::function<bool(const RequestHead&, std::string_view body, Respond respond)> control;
+  // Requests for the slow lane.
+  std::function<bool(const RequestHead&)> slow;
+  // Every stream tick while there are connections.
+  std::function<void()> tick;
 };
 
 class HttpServer {
  public:
   using StreamOpener = std::function<StreamOpening(const RequestHead&)>;
   HttpServer(HttpRouter& router, HttpServerOptions options, StreamOpener opener);
+  HttpServer(HttpRouter& router, HttpServerOptions options, HttpHooks hooks);
   ~HttpServer();
   HttpServer(const HttpServer&) = delete;
   HttpServer& operator=(const HttpServer&) = delete;
@@ -96,6 +139,9 @@ class HttpServer {
   void serve();
   // From any thread, a signal handler's thread included.
   void stop();
+  // After serve() has returned: waits up to `bound` for the workers to finish what they run;
+  // false if one is still busy (the caller may then exit without destroying the server).
+  bool quiesce(std::chrono::milliseconds bound);
 
   const HttpCounters& counters() const { return counters_; }
   bool tls() const;
@@ -113,6 +159,8 @@ class HttpServer {
 struct RequestExtent {
   bool complete = false;
   std::size_t length = 0;
+  std::size_t body_start = 0;  // where the body begins (after the head's empty line)
+  bool chunked = false;
   int error_status = 0;
   std::string error;
   RequestHead head;

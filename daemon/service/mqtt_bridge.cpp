@@ -10,6 +10,7 @@
 #include <cstring>
 #include <nlohmann/json.hpp>
 
+#include "daemon/service/bounded_json.hpp"
 #include "daemon/service/robot_commands.hpp"
 #include "daemon/service/robot_json.hpp"
 #include "protocol/logging.hpp"
@@ -151,10 +152,17 @@ void MqttBridge::on_message(mosquitto*, void* self, const mosquitto_message* mes
   const std::string prefix = fmt::format("nxtloop/{}/", b->settings_.site);
   if (t.rfind(prefix, 0) != 0) return;
   const auto rest = t.substr(prefix.size());
-  const std::string payload{static_cast<const char*>(message->payload), static_cast<std::size_t>(message->payloadlen)};
+  // A payload over the HTTP body's limit is not copied, nor parsed: a command gets its
+  // refusal (its verb's lane answers it), a state is ignored.
+  const bool oversized = message->payloadlen < 0 || static_cast<std::size_t>(message->payloadlen) > kMaxJsonBytes;
+  const std::string payload = oversized ? std::string{}
+                                        : std::string{static_cast<const char*>(message->payload),
+                                                      static_cast<std::size_t>(message->payloadlen)};
   if (rest.ends_with("/state")) {
+    if (oversized) return;
     const auto name = rest.substr(0, rest.size() - 6);
-    const auto body = json::parse(payload, nullptr, false);
+    const auto parsed = parse_bounded_json(payload);
+    const json body = parsed ? *parsed : json{};
     const std::string owner = body.is_object() && body.contains("daemon") && body["daemon"].is_string()
                                   ? body["daemon"].get<std::string>()
                                   : std::string{};
@@ -181,7 +189,7 @@ void MqttBridge::on_message(mosquitto*, void* self, const mosquitto_message* mes
     {
       std::lock_guard lock{lane.mutex};
       if (lane.commands.size() >= 64) return;  // a flood: dropped (QoS 1 does not promise a queue)
-      lane.commands.push_back({rest.substr(slash + 5), payload});
+      lane.commands.push_back({rest.substr(slash + 5), payload, oversized});
     }
     lane.cv.notify_one();
   }
@@ -201,8 +209,14 @@ void MqttBridge::command_loop(std::size_t index) {
     }
     counters_.commands.fetch_add(1);
     json reply;
-    const json body = c.payload.empty() ? json::object() : json::parse(c.payload, nullptr, false);
-    if (!body.is_object()) {
+    auto parsed = c.oversized ? Result<json, std::string>{fmt::format("a command's payload is at most {} KiB",
+                                                                        kMaxJsonBytes / 1024)}
+                  : c.payload.empty() ? Result<json, std::string>{json::object()}
+                                      : parse_bounded_json(c.payload);
+    const json body = parsed ? std::move(*parsed) : json{};
+    if (!parsed) {
+      reply = {{"ok", false}, {"verb", c.verb}, {"error", parsed.error()}};
+    } else if (!body.is_object()) {
       reply = {{"ok", false}, {"verb", c.verb}, {"error", "the body must be a JSON object (or nothing)"}};
     } else {
       const auto answer = run_robot_command(robot, c.verb, body);
@@ -212,7 +226,8 @@ void MqttBridge::command_loop(std::size_t index) {
       } else {
         reply = {{"ok", false}, {"verb", c.verb}, {"error", answer.error}};
       }
-      if (body.contains("id")) reply["id"] = body["id"];
+      // Echoed only when it is a short scalar (bounded_json.hpp).
+      if (body.contains("id") && echoable_id(body["id"])) reply["id"] = body["id"];
     }
     if (!reply.value("ok", false)) counters_.refused_commands.fetch_add(1);
     publish(topic(robot.name(), "reply"), reply.dump(-1, ' ', false, json::error_handler_t::replace), 1, false);

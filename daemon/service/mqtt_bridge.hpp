@@ -84,6 +84,7 @@ class MqttBridge {
   std::thread publisher_;
   struct Command {
     std::string verb, payload;
+    bool oversized = false;  // over kMaxJsonBytes: refused, its payload not kept
   };
   // One lane a robot: its queue and its thread.
   struct Lane {

@@ -102,6 +102,10 @@ CommandAnswer controller(ClassroomRobot& r, const json& body) {
 
 }  // namespace
 
+json stop_answer(const ClassroomRobot::Stopped& stopped) {
+  return {{"ok", true}, {"state", to_string(stopped.state)}, {"motors_stopped", stopped.motors_stopped}};
+}
+
 CommandAnswer run_robot_command(ClassroomRobot& r, std::string_view verb, const json& body) {
   if (verb == "start") {
     r.start();
@@ -110,8 +114,7 @@ CommandAnswer run_robot_command(ClassroomRobot& r, std::string_view verb, const 
   if (verb == "stop") {
     // Answered when the run has ended and the brick has confirmed the motors stopped (or
     // after a second: a robot that does not answer is in "state" and "last_error").
-    const auto stopped = r.stop_and_wait(std::chrono::seconds{1});
-    return done({{"ok", true}, {"state", to_string(stopped.state)}, {"motors_stopped", stopped.motors_stopped}});
+    return done(stop_answer(r.stop_and_wait(std::chrono::seconds{1})));
   }
   if (!body.is_object()) return bad("the body must be a JSON object");
   if (verb == "setpoint") return setpoint(r, body);

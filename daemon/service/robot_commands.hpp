@@ -26,4 +26,7 @@ struct CommandAnswer {
 // brick confirmed the motors stopped).
 CommandAnswer run_robot_command(ClassroomRobot& robot, std::string_view verb, const nlohmann::json& body);
 
+// A stop's answer: {"ok": true, "state": ..., "motors_stopped": ...}.
+nlohmann::json stop_answer(const ClassroomRobot::Stopped& stopped);
+
 }  // namespace nxtloop::daemon

@@ -95,7 +95,8 @@ json robot_json(const ClassroomRobot::Snapshot& s, RobotMetrics& m) {
           {"counters", {{"cycles", m.cycles.load()}, {"late_cycles", m.late_cycles.load()},
                         {"stale_samples", m.stale_samples.load()}, {"lost_replies", m.lost_replies.load()},
                         {"link_errors", m.link_errors.load()}, {"reconnects", m.reconnects.load()},
-                        {"faulted_runs", m.faulted_runs.load()}}},
+                        {"faulted_runs", m.faulted_runs.load()},
+                        {"refused_outputs", m.refused_outputs.load()}}},
           {"csv_error", s.csv_error}};
 }
 

@@ -560,6 +560,29 @@ TEST(ClassroomConfig, InfinitiesNanAndBadRatesOrLawsNameTheFileAndLine) {
   EXPECT_EQ(c->robots[2].config.law, ControlLaw::Compensated);
 }
 
+// The gains' ranges (control/gain_limits.hpp), in the robot's law's units; the PID's.
+TEST(ClassroomConfig, GainsOutsideTheirRangesNameTheFileAndLine) {
+  const std::string robot = "[[robot]]\nname = \"a\"\n";
+  EXPECT_EQ(parse_error(robot + "gains = [20, 50, 0.3]\n"),
+            "class.toml:3: gains: Gr = 50 is outside its range: expected 0, or 1e-06 to 10 (per degree a second, the "
+            "compensated law)");
+  EXPECT_EQ(parse_error(robot + "law = \"paper\"\ngains = [20, 50, 0.5]\n"), "");
+  EXPECT_EQ(parse_error(robot + "law = \"paper\"\ngains = [20, 2000, 0.5]\n"),
+            "class.toml:4: gains: Gr = 2000 is outside its range: expected 0, or 1e-06 to 1000 (per degree a sample, "
+            "the paper's law)");
+  EXPECT_EQ(parse_error(robot + "gains = [1e308, 0.3, 0.3]\n"),
+            "class.toml:3: gains: Ge = 1e+308 is outside its range: expected 0.01 to 1000");
+  EXPECT_EQ(parse_error(robot + "gains = [20, 0.3, -0.3]\n"),
+            "class.toml:3: gains: Gu = -0.3 is outside its range: expected 0.001 to 100");
+  EXPECT_EQ(parse_error(robot + "experiment = \"path\"\ngains = [4.7, 0.00025, 1.01]\n"), "");
+  EXPECT_EQ(parse_error(robot + "law = \"paper\"\nexperiment = \"path\"\ngains = [4.7, 0.025, 1.01]\n"), "");
+  EXPECT_EQ(parse_error(robot + "controller = \"pid\"\npid = [1e308, 1e308, 1e308]\n"),
+            "class.toml:4: pid: KP = 1e+308 is outside its range: expected 0, or 1e-06 to 1000");
+  EXPECT_EQ(parse_error(robot + "controller = \"pid\"\npid = [1e6, 0, 5e-324]\n"),
+            "class.toml:4: pid: KP = 1000000 is outside its range: expected 0, or 1e-06 to 1000");
+  EXPECT_EQ(parse_error(robot + "controller = \"pid\"\npid = [1000, 0, 1e-6]\n"), "");
+}
+
 // The mode key: auto (the default), direct or helper; the helper's file from [server].
 TEST(ClassroomConfig, TheModeKeyAndTheHelpersFile) {
   const std::string robot = "[[robot]]\nname = \"a\"\n";
@@ -647,8 +670,10 @@ TEST(ClassroomApi, AStopIsAnsweredAndTheMotorsStoppedWithEveryStreamOpen) {
   Classroom c;
   ASSERT_TRUE(c.eventually([&] { return c.get("/api/robots/r1")["state"] == "running"; }));
   std::vector<std::unique_ptr<testing::RawClient>> streams;
+  std::vector<std::string> from;  // 16 clients (a client holds at most 32 connections)
+  for (int i = 0; i < 16; ++i) from.push_back("127.0.1." + std::to_string(10 + i));
   for (int i = 0; i < 256; ++i) {
-    streams.push_back(std::make_unique<testing::RawClient>(c.port));
+    streams.push_back(std::make_unique<testing::RawClient>(c.port, from[i % 16].c_str()));
     streams.back()->send("GET /api/robots/r1/telemetry HTTP/1.1\r\nHost: x\r\n\r\n");
   }
   for (auto& s : streams) ASSERT_NE(s->read_until("data: {").find("data: {"), std::string::npos) << s->got;

@@ -13,6 +13,7 @@
 #include <unistd.h>
 
 #include <gtest/gtest.h>
+#include <openssl/ssl.h>
 
 #include <atomic>
 #include <chrono>
@@ -168,6 +169,7 @@ TEST(HttpServer, StreamsHoldNoWorkerUpToTheLimitThen503) {
   HttpServerOptions o;
   o.workers = 1;  // one worker: a stream that held it would block every request
   o.max_streams = 40;
+  o.max_connections_per_client = 64;  // every client here is 127.0.0.1
   Served s{o};
   std::vector<std::unique_ptr<RawClient>> streams;
   for (std::size_t i = 0; i < o.max_streams; ++i) {
@@ -284,6 +286,7 @@ TEST(HttpServer, SlowSendersGet408AndSlowReadersAreCutOff) {
 }
 
 TEST(HttpServer, TooManyConnectionsGet503) {
+  // With no token hook every connection is trusted: none is closed to make room.
   HttpServerOptions o;
   o.max_connections = 4;
   Served s{o};
@@ -333,16 +336,243 @@ TEST(HttpServer, ServesHttpsWithTheConfiguredCertificate) {
       return events.find("data: ") == std::string::npos;
     });
     EXPECT_NE(events.find("data: "), std::string::npos);
+    // Issue 24, item 7: a client's renegotiation (TLS 1.2) is refused.
+    SSL_CTX* ctx = SSL_CTX_new(TLS_client_method());
+    SSL_CTX_set_max_proto_version(ctx, TLS1_2_VERSION);
+    RawClient raw{s.port};
+    timeval bound{10, 0};
+    ::setsockopt(raw.fd, SOL_SOCKET, SO_RCVTIMEO, &bound, sizeof bound);
+    SSL* ssl = SSL_new(ctx);
+    SSL_set_fd(ssl, raw.fd);
+    ASSERT_EQ(SSL_connect(ssl), 1);
+    const std::string get = "GET /hello HTTP/1.1\r\nHost: x\r\n\r\n";
+    ASSERT_GT(SSL_write(ssl, get.data(), static_cast<int>(get.size())), 0);
+    char buf[512];
+    ASSERT_GT(SSL_read(ssl, buf, sizeof buf), 0);
+    int renegotiated = SSL_renegotiate(ssl);
+    if (renegotiated == 1) renegotiated = SSL_do_handshake(ssl);
+    EXPECT_NE(renegotiated, 1) << "the server renegotiated";
+    SSL_free(ssl);
+    SSL_CTX_free(ctx);
   }
   // A key that is not the certificate's is refused at bind, with both names.
   HttpServerOptions bad = o;
   bad.tls_key_file = cert;
   HttpRouter router;
-  HttpServer server{router, bad, {}};
+  HttpServer server{router, bad, HttpHooks{}};
   auto bound = server.bind("127.0.0.1", 0);
   ASSERT_FALSE(bound);
   EXPECT_NE(bound.error().find("TLS key"), std::string::npos) << bound.error();
   std::filesystem::remove_all(dir);
+}
+
+// Issue 24, item 7: a NUL (or any control character) in a header's name or value, or in the
+// path once %XX is decoded, is a 400: "Content-Length\0: N" was skipped by the front end,
+// so the body was read as a second, pipelined request; /static/index.html%00.png served
+// index.html.
+TEST(RequestExtent, ControlCharactersInHeadersAndThePathAre400) {
+  using namespace std::string_literals;
+  const auto status = [](const std::string& r) { return request_extent(r, 8192, 16384).error_status; };
+  EXPECT_EQ(status("POST /a HTTP/1.1\r\nContent-Length\0: 5\r\n\r\nabcde"s), 400);
+  EXPECT_EQ(status("GET /a HTTP/1.1\r\nX-A\x01: 1\r\n\r\n"s), 400);
+  EXPECT_EQ(status("GET /a HTTP/1.1\r\nX(A): 1\r\n\r\n"s), 400);
+  EXPECT_EQ(status("GET /a HTTP/1.1\r\nX-A: a\0b\r\n\r\n"s), 400);
+  EXPECT_EQ(status("GET /a HTTP/1.1\r\nX-A: a\rb\r\n\r\n"s), 400);
+  EXPECT_EQ(status("GET /a HTTP/1.1\r\nX-A: a\x7f\r\n\r\n"s), 400);
+  EXPECT_EQ(status("GET /static/index.html%00.png HTTP/1.1\r\n\r\n"s), 400);
+  EXPECT_EQ(status("GET /a%0d%0aX:%201 HTTP/1.1\r\n\r\n"s), 400);
+  EXPECT_EQ(status("GET /a\x7f HTTP/1.1\r\n\r\n"s), 400);
+  // What stays fine: a tab in a value, bytes over 0x7f, %20 in a path.
+  EXPECT_EQ(status("GET /a%20b HTTP/1.1\r\nX-A: a\tb \xc3\xa9\r\n\r\n"s), 0);
+  EXPECT_EQ(request_extent("GET /a%20b HTTP/1.1\r\n\r\n", 8192, 16384).head.path, "/a b");
+}
+
+// Issue 24, item 3: Range (and If-Range) never reach the router, so every answer is whole:
+// cpp-httplib built 2 500 ranges of a 345 KB file into one 864 MB answer.
+TEST(HttpServer, RangeHeadersAreIgnoredAndAnswersAreWhole) {
+  Served s{HttpServerOptions{}};
+  s.router.Get("/file", [](const httplib::Request&, httplib::Response& res) { res.set_content(std::string(1000, 'f'), "text/plain"); });
+  std::string ranges = "bytes=0-";
+  for (int i = 0; i < 200; ++i) ranges += ",0-";
+  RawClient c{s.port};
+  c.send("GET /file HTTP/1.1\r\nHost: x\r\nRange: " + ranges + "\r\nIF-RANGE: x\r\nConnection: close\r\n\r\n");
+  ASSERT_TRUE(c.wait_closed());
+  EXPECT_EQ(c.got.find("HTTP/1.1 200 OK"), 0u) << c.got.substr(0, 200);
+  EXPECT_NE(c.got.find("Content-Length: 1000\r\n"), std::string::npos) << c.got.substr(0, 200);
+  EXPECT_LT(c.got.size(), 1400u);
+  RawClient one{s.port};
+  one.send("GET /file HTTP/1.1\r\nHost: x\r\nrange: bytes=0-9\r\nConnection: close\r\n\r\n");
+  ASSERT_TRUE(one.wait_closed());
+  EXPECT_EQ(one.got.find("HTTP/1.1 200 OK"), 0u) << one.got.substr(0, 200);
+}
+
+// A server whose hooks say what the service says: a token "t", a control hook for POST
+// /control (answered at once, or held until `release`), a slow lane for /slow.
+struct Hooked {
+  explicit Hooked(HttpServerOptions o) {
+    router.Get("/hello", [](const httplib::Request&, httplib::Response& res) { res.set_content("hi", "text/plain"); });
+    router.Get("/block", [this](const httplib::Request&, httplib::Response& res) {
+      std::unique_lock lock{mutex};
+      ++blocked;
+      cv.notify_all();
+      cv.wait(lock, [&] { return released; });
+      res.set_content("unblocked", "text/plain");
+    });
+    router.Get("/slow", [this](const httplib::Request&, httplib::Response& res) {
+      std::unique_lock lock{mutex};
+      ++blocked;
+      cv.notify_all();
+      cv.wait(lock, [&] { return released; });
+      res.set_content("slow", "text/plain");
+    });
+    HttpHooks h;
+    h.authorised = [](const RequestHead& head) { return head.header("authorization") == "Bearer t"; };
+    h.control = [this](const RequestHead& head, std::string_view body, Respond respond) {
+      if (head.path != "/control") return false;
+      if (head.header("authorization") != "Bearer t") {
+        respond(401, "{\"error\":\"token\"}\n");
+      } else {
+        respond(200, "{\"ok\":true,\"body\":\"" + std::string{body} + "\"}\n");
+      }
+      return true;
+    };
+    h.slow = [](const RequestHead& head) { return head.path == "/slow"; };
+    server = std::make_unique<HttpServer>(router, std::move(o), std::move(h));
+    auto bound = server->bind("127.0.0.1", 0);
+    EXPECT_TRUE(bound) << bound.error();
+    port = bound ? *bound : -1;
+    thread = std::thread{[this] { server->serve(); }};
+  }
+  ~Hooked() {
+    release();
+    server->stop();
+    thread.join();
+  }
+  void release() {
+    std::lock_guard lock{mutex};
+    released = true;
+    cv.notify_all();
+  }
+  bool wait_blocked(int n) {
+    std::unique_lock lock{mutex};
+    return cv.wait_for(lock, 20s, [&] { return blocked >= n; });
+  }
+  HttpRouter router;
+  std::unique_ptr<HttpServer> server;
+  int port = -1;
+  std::thread thread;
+  std::mutex mutex;
+  std::condition_variable cv;
+  int blocked = 0;
+  bool released = false;
+};
+
+const std::string kControl = "POST /control HTTP/1.1\r\nHost: x\r\nAuthorization: Bearer t\r\nContent-Length: 4\r\n\r\nstop";
+
+// Issue 24, items 5 and 4: a stop is answered by the loop itself, whatever the workers do
+// (here the only worker is held by a request that never ends), and keeps its connection.
+TEST(HttpServer, ControlRequestsAreAnsweredWithNoWorker) {
+  HttpServerOptions o;
+  o.workers = 1;
+  Hooked s{o};
+  RawClient holder{s.port, "127.0.0.3"};
+  holder.send("GET /block HTTP/1.1\r\nHost: x\r\nAuthorization: Bearer t\r\n\r\n");
+  ASSERT_TRUE(s.wait_blocked(1));
+  RawClient teacher{s.port, "127.0.0.2"};
+  for (int i = 0; i < 3; ++i) {  // kept alive: three on one connection
+    teacher.got.clear();
+    teacher.send(kControl);
+    const auto got = teacher.read_until("\"body\":\"stop\"}");
+    EXPECT_EQ(got.find("HTTP/1.1 200 OK"), 0u) << got;
+  }
+  RawClient stranger{s.port, "127.0.0.4"};
+  stranger.send("POST /control HTTP/1.1\r\nHost: x\r\nContent-Length: 0\r\n\r\n");
+  EXPECT_EQ(stranger.read_until("token").find("HTTP/1.1 401"), 0u) << stranger.got;
+  EXPECT_GE(s.server->counters().loop_answered.load(), 4u);
+  s.release();
+  EXPECT_NE(holder.read_until("unblocked").find("unblocked"), std::string::npos);
+}
+
+// Issue 24, item 4: 1 100 idle connections took every place (38 of 38 stops got 503). Now,
+// past the limit, the oldest connection that has shown no token is closed for the new one,
+// from the same address too; a connection that showed the token is kept.
+TEST(HttpServer, TheOldestUntrustedConnectionMakesRoomForANewOne) {
+  HttpServerOptions o;
+  o.max_connections = 8;
+  o.max_connections_per_client = 4;
+  o.untrusted_timeout_s = 60;  // no deadline ends them here: only the limits
+  Hooked s{o};
+  RawClient trusted{s.port};
+  trusted.send(kControl);
+  ASSERT_EQ(trusted.read_until("\"body\"").find("HTTP/1.1 200"), 0u) << trusted.got;
+  std::vector<std::unique_ptr<RawClient>> idle;  // the attacker, on the same address
+  for (int i = 0; i < 3; ++i) idle.push_back(std::make_unique<RawClient>(s.port));
+  ASSERT_TRUE(Served::eventually([&] { return s.server->counters().connections.load() == 4; }));
+  // A fifth from 127.0.0.1: the oldest idle one goes, not the trusted one.
+  RawClient fifth{s.port};
+  ASSERT_TRUE(idle.front()->wait_closed());
+  fifth.send(kControl);
+  EXPECT_EQ(fifth.read_until("\"body\"").find("HTTP/1.1 200"), 0u) << fifth.got;
+  trusted.got.clear();
+  trusted.send(kControl);
+  EXPECT_EQ(trusted.read_until("\"body\"").find("HTTP/1.1 200"), 0u) << trusted.got;
+  // Other addresses up to the server's limit, then one more: an untrusted one makes room.
+  std::vector<std::unique_ptr<RawClient>> others;
+  for (int i = 0; i < 4; ++i) others.push_back(std::make_unique<RawClient>(s.port, i < 2 ? "127.0.0.5" : "127.0.0.6"));
+  ASSERT_TRUE(Served::eventually([&] { return s.server->counters().connections.load() == 8; }));
+  RawClient teacher{s.port, "127.0.0.2"};
+  teacher.send(kControl);
+  EXPECT_EQ(teacher.read_until("\"body\"").find("HTTP/1.1 200"), 0u) << teacher.got;
+  EXPECT_GE(s.server->counters().evicted.load(), 2u);
+  EXPECT_EQ(s.server->counters().refused_connections.load(), 0u);
+}
+
+// Issue 24, item 4's slow variant (a byte every 4 s held 1 024 connections): before a valid
+// token, a connection has untrusted_timeout_s to send a request whole and to stay idle.
+TEST(HttpServer, UntrustedConnectionsHaveAShorterDeadline) {
+  HttpServerOptions o;
+  o.untrusted_timeout_s = 0.3;
+  o.idle_timeout_s = 60;
+  o.request_timeout_s = 60;
+  Hooked s{o};
+  RawClient trusted{s.port};
+  trusted.send(kControl);
+  ASSERT_EQ(trusted.read_until("\"body\"").find("HTTP/1.1 200"), 0u) << trusted.got;
+  RawClient idle{s.port}, dribble{s.port};
+  dribble.send("GET /hel");
+  EXPECT_TRUE(idle.wait_closed());
+  EXPECT_TRUE(dribble.wait_closed());
+  EXPECT_EQ(dribble.got.find("HTTP/1.1 408"), 0u) << dribble.got;
+  // The trusted one idles on (60 s).
+  trusted.got.clear();
+  trusted.send(kControl);
+  EXPECT_EQ(trusted.read_until("\"body\"").find("HTTP/1.1 200"), 0u) << trusted.got;
+}
+
+// Issue 24, item 5: four uploads whose check took 35 minutes held every worker. Requests the
+// slow hook names have a worker of their own and a bounded queue (then 503).
+TEST(HttpServer, SlowRequestsHaveAWorkerOfTheirOwnAndABoundedQueue) {
+  HttpServerOptions o;
+  o.workers = 1;
+  o.slow_workers = 1;
+  o.max_slow_queue = 1;
+  Hooked s{o};
+  const std::string slow = "GET /slow HTTP/1.1\r\nHost: x\r\nAuthorization: Bearer t\r\n\r\n";
+  RawClient first{s.port}, second{s.port}, third{s.port};
+  first.send(slow);
+  ASSERT_TRUE(s.wait_blocked(1));
+  second.send(slow);  // waits in the queue
+  ASSERT_TRUE(Served::eventually([&] { return s.server->counters().query_requests.load() == 2; }));
+  third.send(slow);
+  ASSERT_TRUE(third.wait_closed());
+  EXPECT_EQ(third.got.find("HTTP/1.1 503"), 0u) << third.got;
+  EXPECT_EQ(s.server->counters().refused_slow.load(), 1u);
+  RawClient query{s.port};  // the request workers are free
+  query.send("GET /hello HTTP/1.1\r\nHost: x\r\nAuthorization: Bearer t\r\n\r\n");
+  EXPECT_NE(query.read_until("hi").find("HTTP/1.1 200"), std::string::npos) << query.got;
+  s.release();
+  EXPECT_NE(first.read_until("slow").find("slow"), std::string::npos);
+  EXPECT_NE(second.read_until("slow").find("slow"), std::string::npos);
 }
 
 }  // namespace

@@ -20,8 +20,15 @@ using namespace std::chrono_literals;
 
 // A raw loopback client: what a slow or odd client does, byte for byte.
 struct RawClient {
-  explicit RawClient(int port) {
+  // `from`: the loopback address to connect from (127.0.0.0/8), to be another client.
+  explicit RawClient(int port, const char* from = nullptr) {
     fd = ::socket(AF_INET, SOCK_STREAM, 0);
+    if (from != nullptr) {
+      sockaddr_in b{};
+      b.sin_family = AF_INET;
+      ::inet_pton(AF_INET, from, &b.sin_addr);
+      ::bind(fd, reinterpret_cast<sockaddr*>(&b), sizeof b);
+    }
     sockaddr_in a{};
     a.sin_family = AF_INET;
     a.sin_port = htons(static_cast<std::uint16_t>(port));
