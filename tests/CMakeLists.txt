@@ -33,6 +33,7 @@ nxtloop_test(protocol_tests
 target_compile_definitions(protocol_tests PRIVATE NXTLOOP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 nxtloop_test(control_tests
   control/fuzzy_pd_test.cpp
+  control/gain_limits_test.cpp
   control/laws_test.cpp
   control/odometry_test.cpp
 )
@@ -43,8 +44,9 @@ pkg_check_modules(FUZZYLITE REQUIRED IMPORTED_TARGET fuzzylite)
 nxtloop_test(fuzzylite_tests control/fuzzylite_test.cpp)
 target_link_libraries(fuzzylite_tests PRIVATE nxtloop_control PkgConfig::FUZZYLITE)
 # A binary of its own: it replaces the global operator new to count allocations.
-nxtloop_test(fuzzylite_controller_tests control/fuzzylite_controller_test.cpp)
+nxtloop_test(fuzzylite_controller_tests control/fuzzylite_controller_test.cpp control/fuzzylite_limits_test.cpp)
 target_link_libraries(fuzzylite_controller_tests PRIVATE nxtloop_fuzzylite)
+target_compile_definitions(fuzzylite_controller_tests PRIVATE NXTLOOP_EXAMPLES_DIR="${PROJECT_SOURCE_DIR}/daemon/examples")
 target_compile_options(fuzzylite_controller_tests PRIVATE -Wno-mismatched-new-delete)
 
 nxtloop_test(sim_tests

@@ -15,6 +15,7 @@
 #include <limits>
 #include <optional>
 
+#include "control/gain_limits.hpp"
 #include "daemon/cli/adapters_command.hpp"
 #include "daemon/cli/compare_command.hpp"
 #include "daemon/cli/fuzzy_commands.hpp"
@@ -348,6 +349,19 @@ void resolve_run(RunCli& r, bool is_path) {
   r.options.progress = !r.no_progress;
 }
 
+// --gains against the ranges of the law it is given for (control/gain_limits.hpp): known only
+// once every option is read, as --law may come after --gains.
+std::optional<std::string> gains_refused(const RunCli& r) {
+  namespace daemon = nxtloop::daemon;
+  if (r.gains.empty()) return std::nullopt;
+  const auto& e = r.options.experiment;
+  const auto& f = e.kind == daemon::ExperimentKind::Path ? e.path.fuzzy : e.orientation.fuzzy;
+  const auto unit = e.law == daemon::ControlLaw::Compensated ? nxtloop::control::RateUnit::PerSecond
+                                                             : nxtloop::control::RateUnit::PerSample;
+  if (auto why = nxtloop::control::check_fuzzy_gains(unit, f.Ge, f.Gr, f.Gu)) return "--gains: " + *why;
+  return std::nullopt;
+}
+
 void catch_stop_signals() {
   struct sigaction sa {};
   sa.sa_handler = on_signal;
@@ -531,6 +545,10 @@ int main(int argc, char** argv) {
     const bool is_path = static_cast<bool>(*path_cmd);
     RunCli& r = is_path ? path : orient;
     resolve_run(r, is_path);
+    if (auto why = gains_refused(r)) {
+      fmt::print(stderr, "{}: {}\n", command_name(app), *why);
+      return 2;
+    }
     auto controller = daemon::choose_controller(r.controller, r.pid);
     if (!controller) {
       fmt::print(stderr, "{}: {}\n", command_name(app), controller.error());
@@ -548,6 +566,10 @@ int main(int argc, char** argv) {
     const bool is_path = static_cast<bool>(*compare_path_cmd);
     RunCli& r = is_path ? compare_path : compare_orient;
     resolve_run(r, is_path);
+    if (auto why = gains_refused(r)) {
+      fmt::print(stderr, "{}: {}\n", command_name(app), *why);
+      return 2;
+    }
     daemon::CompareOptions c;
     c.run = r.options;
     c.controllers = r.controllers;

@@ -11,6 +11,8 @@
 #include <fstream>
 #include <sstream>
 
+#include "control/gain_limits.hpp"
+
 namespace nxtloop::daemon {
 namespace {
 
@@ -73,11 +75,18 @@ Result<std::array<double, 3>, std::string> parse_pid_gains(std::string_view text
 
 namespace {
 
-constexpr std::size_t kMostBytes = 1u << 20;
+using control::FuzzyliteLimits;
 
+std::string too_big(const std::string& name, std::uintmax_t bytes) {
+  return fmt::format("{}: {} bytes: a controller's text is at most {} bytes (16 KiB)", name, bytes,
+                     FuzzyliteLimits::kMostBytes);
+}
+
+// Both the command line's file and the API's text come here; load() checks the rest of the
+// limits (control/fuzzylite_controller.hpp, FuzzyliteLimits).
 Result<std::shared_ptr<const control::FuzzyliteController>, std::string> load_text(const std::string& name,
                                                                                  std::string_view text) {
-  if (text.size() > kMostBytes) return fmt::format("{}: over 1 MiB: not a controller", name);
+  if (text.size() > FuzzyliteLimits::kMostBytes) return too_big(name, text.size());
   const bool fll = ends_with(name, ".fll");
   auto loaded = control::FuzzyliteController::load(text, fll ? control::FuzzyFormat::Fll : control::FuzzyFormat::Fis);
   if (!loaded.controller) {
@@ -99,6 +108,10 @@ Result<FileText, std::string> read_file(const std::string& path) {
   if (!ends_with(path, ".fll") && !ends_with(path, ".fis")) return fmt::format("{}: {}", path, kExpected);
   std::error_code ec;
   if (std::filesystem::is_directory(path, ec)) return fmt::format("{}: is a folder: {}", path, kExpected);
+  // Not read at all past the limit.
+  if (const auto bytes = std::filesystem::file_size(path, ec); !ec && bytes > FuzzyliteLimits::kMostBytes) {
+    return too_big(path, bytes);
+  }
   std::ifstream in{path, std::ios::binary};
   if (!in) return fmt::format("{}: cannot read it: {}", path, std::strerror(errno));
   std::ostringstream text;
@@ -160,6 +173,8 @@ Result<ControllerChoice, std::string> choose_controller(std::string_view spec, s
     if (!std::isfinite((*pid)[0]) || !std::isfinite((*pid)[1]) || !std::isfinite((*pid)[2])) {
       return std::string{"--pid: expected KP,KI,KD, three finite numbers"};
     }
+    // The ranges (control/gain_limits.hpp): --pid, the configuration's pid = [...], the API's.
+    if (auto why = control::check_pid_gains((*pid)[0], (*pid)[1], (*pid)[2])) return "--pid: " + *why;
     c.pid = pid;
   }
   return c;

@@ -16,6 +16,7 @@
 #include <variant>
 #include <sstream>
 
+#include "control/gain_limits.hpp"
 #include "protocol/brick_spec.hpp"
 #include "protocol/helper_client.hpp"
 #include "protocol/rfcomm_link.hpp"
@@ -377,6 +378,10 @@ Result<ClassroomConfig, std::string> parse_classroom_config(const std::string& t
           f.Ge = *Checker::finite((*arr)[0]), f.Gr = *Checker::finite((*arr)[1]),
           f.Gu = *Checker::finite((*arr)[2]);
           e.gains_given = true;
+          // In the law's units (law = ... is read above): control/gain_limits.hpp's ranges.
+          const auto unit = e.law == ControlLaw::Compensated ? control::RateUnit::PerSecond
+                                                             : control::RateUnit::PerSample;
+          if (auto why = control::check_fuzzy_gains(unit, f.Ge, f.Gr, f.Gu)) c.fail(*g, "gains: " + *why);
         }
       }
       // The controller: fuzzy-pd, pid (pid = [KP, KI, KD]) or a fuzzy system's file, its
@@ -391,6 +396,9 @@ Result<ClassroomConfig, std::string> parse_classroom_config(const std::string& t
           c.fail(*g, "pid is [KP, KI, KD], three finite numbers");
         } else if (controller != "pid") {
           c.fail(*g, "pid goes with controller = \"pid\"");
+        } else if (auto why = control::check_pid_gains(*Checker::finite((*arr)[0]), *Checker::finite((*arr)[1]),
+                                                       *Checker::finite((*arr)[2]))) {
+          c.fail(*g, "pid: " + *why);
         } else {
           pid_gains = std::array<double, 3>{*Checker::finite((*arr)[0]), *Checker::finite((*arr)[1]),
                                             *Checker::finite((*arr)[2])};

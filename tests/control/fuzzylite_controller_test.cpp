@@ -134,6 +134,34 @@ TEST(FuzzyliteController, MamdaniWithACentroidAndFirstActivationAllocateNothingE
   EXPECT_TRUE(std::isfinite(sum));
 }
 
+// A clone is warmed by one evaluation, not a grid (it is made on the robot's fiber, each
+// run): its evaluations allocate nothing all the same, with Function terms (whose table of
+// variables fuzzylite fills as it meets them: at import only the variables read so far, the
+// rest at the first evaluation) and a rule of two conclusions.
+TEST(FuzzyliteController, ACloneAllocatesNothingInTheLoopEither) {
+  std::string text = to_fll(kOrientation);
+  auto edit = [&](const std::string& a, const std::string& b) { text = replaced(text, a, b); };
+  edit("aggregation: none", "aggregation: Maximum");
+  edit("defuzzifier: WeightedAverage TakagiSugeno", "defuzzifier: Centroid 200");
+  edit("implication: none", "implication: Minimum");
+  edit("term: negative Constant -108", "term: negative Triangle -216 -108 0");
+  edit("term: zero Constant 0", "term: zero Triangle -108 0 108");
+  edit("term: positive Constant 108",
+       "term: positive Triangle 0 108 216\n  term: bump Function max(0, 1 - abs(x) / 30) * (error * 0 + 1)");
+  edit("term: positive Ramp -18 18", "term: positive Ramp -18 18\n  term: near Function max(0, 1 - abs(x) / 90)");
+  text += "  rule: if error is near then u is bump\n  rule: if error is positive and rate is positive then u is positive and u is zero\n";
+  auto load = FuzzyliteController::load(text, FuzzyFormat::Fll);
+  ASSERT_TRUE(load.controller) << load.line << ": " << load.error;
+  const auto copy = load.controller->clone();
+  double sum = 0;
+  EXPECT_EQ(nxtloop::testing::allocations_in([&] {
+              for (int i = 0; i < 2000; ++i) sum += (*copy)((i % 361) - 180.0, (i % 97) * 13.0 - 600.0);
+            }),
+            0);
+  EXPECT_TRUE(std::isfinite(sum));
+  for (double e = -180; e <= 180; e += 7.5) EXPECT_EQ((*copy)(e, e * 3), (*load.controller)(e, e * 3)) << e;
+}
+
 TEST(FuzzyliteController, AHoleInTheRulesIsRefused) {
   // Only a positive error has a rule: a negative one gives no output (default nan).
   std::string text = to_fll(kOrientation);

@@ -129,6 +129,16 @@ TEST(NxtloopOptions, BadRunOptionsExitTwoWithOneLineNamingTheOption) {
                      {kOrient + "--gains 1,nan,2", "--gains"},
                      {kOrient + "--gains 1,2,1e309", "--gains"},
                      {kOrient + "--gains 1,2,3,4", "--gains"},
+                     // The ranges (control/gain_limits.hpp), in the law's units: compensated by default.
+                     {kOrient + "--gains 20,50,0.3", "--gains: Gr = 50 is outside its range"},
+                     {kOrient + "--gains 0,0.3,0.3", "--gains: Ge = 0 is outside its range"},
+                     {kOrient + "--gains 20,0.3,1e308", "--gains: Gu = 1e+308 is outside its range"},
+                     {kOrient + "--gains 20,0.3,5e-324", "--gains: Gu = 5e-324 is outside its range"},
+                     {kOrient + "--gains 20,2000,0.5 --law paper", "(per degree a sample, the paper's law)"},
+                     {kPath + "--gains 4.7,-0.025,1.01", "--gains: Gr = -0.025 is outside its range"},
+                     {kOrient + "--controller pid --pid 1e308,1e308,1e308", "--pid: KP = 1e+308 is outside its range"},
+                     {kOrient + "--controller pid --pid 1e6,0,5e-324", "--pid: KP = 1000000 is outside its range"},
+                     {kOrient + "--controller pid --pid 1,0,5e-324", "--pid: KD = 5e-324 is outside its range"},
                      {kOrient + "--L 0", "--L"},
                      {kOrient + "--L -360", "--L"},
                      {kOrient + "--L inf", "--L"},
@@ -188,6 +198,8 @@ TEST(NxtloopOptions, BadOptionsOfEveryOtherSubcommandExitTwoWithOneLine) {
           {"compare orientation --target 90", "--controllers"},
           {"compare orientation --target 90 --controllers fuzzy-pd", "--controllers"},
           {"compare path --controllers fuzzy-pd,pid --pid 1,nan,2", "--pid"},
+          {"compare path --controllers fuzzy-pd,pid --pid 1e6,0,0", "--pid: KP = 1000000 is outside its range"},
+          {"compare orientation --target 90 --controllers fuzzy-pd,pid --gains 20,50,0.3", "--gains: Gr = 50"},
           {"surface" + c + " --out /tmp/nxtloop-never.csv --points 1", "--points"},
           {"surface" + c + " --out /tmp/nxtloop-never.csv --points -5", "--points"},
           {"surface" + c + " --out /tmp/nxtloop-never.csv --points nan", "--points"},
@@ -241,6 +253,30 @@ TEST(NxtloopOptions, RateAndLawReachTheRun) {
   ASSERT_EQ(e.status, 0) << joined(e.lines);
   EXPECT_NE(joined(e.lines).find(" at 25.5 Hz"), std::string::npos) << joined(e.lines);
   std::filesystem::remove_all(dir);
+}
+
+// --gains is checked against the range of the law it is for: a rate gain of 50 is one the
+// paper's law (per sample) takes and the compensated law (per second) refuses, wherever
+// --law stands on the line.
+TEST(NxtloopOptions, GainsAreCheckedInTheirLawsUnits) {
+  auto e = run_program(split(std::string{NXTLOOP_BIN} + " " + kOrient + "--iterations 5 --gains 20,50,0.5 --law paper"), true);
+  EXPECT_EQ(e.status, 0) << joined(e.lines);
+  e = run_program(split(std::string{NXTLOOP_BIN} + " " + kOrient + "--iterations 5 --law paper --gains 20,50,0.5"), true);
+  EXPECT_EQ(e.status, 0) << joined(e.lines);
+  e = run_program(split(std::string{NXTLOOP_BIN} + " " + kOrient + "--iterations 5 --gains 20,50,0.5 --law compensated"));
+  EXPECT_EQ(e.status, 2) << joined(e.lines);
+  ASSERT_EQ(e.lines.size(), 1u) << joined(e.lines);
+  EXPECT_EQ(e.lines[0], "nxtloop run orientation: --gains: Gr = 50 is outside its range: expected 0, or 1e-06 to 10 (per "
+                        "degree a second, the compensated law)");
+  // Every experiment's defaults, given as --gains, are inside.
+  for (const std::string gains : {"--law paper --gains 20,2,0.5", "--gains 20,0.3,0.3"}) {
+    e = run_program(split(std::string{NXTLOOP_BIN} + " " + kOrient + "--iterations 5 " + gains), true);
+    EXPECT_EQ(e.status, 0) << gains << "\n" << joined(e.lines);
+  }
+  for (const std::string gains : {"--law paper --gains 4.7,0.025,1.01", "--gains 4.7,0.00025,1.01"}) {
+    e = run_program(split(std::string{NXTLOOP_BIN} + " " + kPath + "--iterations 5 " + gains), true);
+    EXPECT_EQ(e.status, 0) << gains << "\n" << joined(e.lines);
+  }
 }
 
 // --plot without --csv: the plot is drawn, and its data kept beside it (o.png, o.csv).

@@ -153,6 +153,76 @@ TEST(ControllerChoice, SpecsAndPidGains) {
   EXPECT_EQ(describe(*choose_controller(kExamples + "pd9.fll")), "pd9.fll (FLL, 9 rules, evaluated by fuzzylite 6.0)");
 }
 
+// The PID's gains (control/gain_limits.hpp): 0 or 1e-6 to 1000 each, as numbers (the
+// configuration's pid = [...], the API's) and as --pid's text.
+TEST(ControllerChoice, PidGainsOutsideTheirRangesAreRefused) {
+  using G = std::array<double, 3>;
+  EXPECT_EQ(choose_controller("pid", G{1e308, 1e308, 1e308}).error(),
+            "--pid: KP = 1e+308 is outside its range: expected 0, or 1e-06 to 1000");
+  EXPECT_EQ(choose_controller("pid", G{1e6, 0, 5e-324}).error(),
+            "--pid: KP = 1000000 is outside its range: expected 0, or 1e-06 to 1000");
+  EXPECT_EQ(choose_controller("pid", G{1, 0, 5e-324}).error(),
+            "--pid: KD = 5e-324 is outside its range: expected 0, or 1e-06 to 1000");
+  EXPECT_EQ(choose_controller("pid", G{-1e308, 0, 0}).error(),
+            "--pid: KP = -1e+308 is outside its range: expected 0, or 1e-06 to 1000");
+  EXPECT_EQ(choose_controller("pid", G{1.5, -0.01, 0}).error(),
+            "--pid: KI = -0.01 is outside its range: expected 0, or 1e-06 to 1000");
+  EXPECT_EQ(choose_controller("pid", "1,1000.001,0").error(),
+            "--pid: KI = 1000.001 is outside its range: expected 0, or 1e-06 to 1000");
+  EXPECT_FALSE(choose_controller("pid", "1e-7,0,0").ok());
+  for (const G g : {G{1000, 1000, 1000}, G{1e-6, 1e-6, 1e-6}, G{0, 0, 0}, G{1.5, 0, 0.0225}}) {
+    auto c = choose_controller("pid", g);
+    ASSERT_TRUE(c.ok()) << c.error();
+    EXPECT_EQ(*c->pid, g);
+  }
+}
+
+std::string read_text(const std::string& path) {
+  std::ifstream in{path};
+  std::stringstream text;
+  text << in.rdbuf();
+  return text.str();
+}
+
+// `text` and comment lines up to `bytes` in all.
+std::string padded(std::string text, std::size_t bytes) {
+  while (text.size() < bytes) {
+    const std::size_t k = std::min<std::size_t>(bytes - text.size(), 500);
+    text += k == 1 ? std::string{"\n"} : "#" + std::string(k - 2, '-') + "\n";
+  }
+  return text;
+}
+
+// Both ways in, the file and the API's text, take 16 KiB at most (control::FuzzyliteLimits).
+TEST(ControllerChoice, AFileOrATextOver16KiBIsRefused) {
+  const std::string pd9 = read_text(kExamples + "pd9.fll");
+  EXPECT_TRUE(controller_from_text("at.fll", padded(pd9, 16384)).ok());
+  EXPECT_EQ(controller_from_text("big.fll", padded(pd9, 16385)).error(),
+            "big.fll: 16385 bytes: a controller's text is at most 16384 bytes (16 KiB)");
+  const auto at = temp_file("at.fll", padded(pd9, 16384));
+  EXPECT_TRUE(choose_controller(at).ok());
+  const auto big = temp_file("big.fll", padded(pd9, 1 << 21));
+  EXPECT_EQ(choose_controller(big).error(), big + ": 2097152 bytes: a controller's text is at most 16384 bytes (16 KiB)");
+  EXPECT_EQ(load_controller_file(big).error(), big + ": 2097152 bytes: a controller's text is at most 16384 bytes (16 KiB)");
+  std::filesystem::remove(at);
+  std::filesystem::remove(big);
+}
+
+// Issue 24's two files, sent as the API sends them: refused at once, FILE:LINE: the limit.
+TEST(ControllerChoice, TheTwoAttacksOfIssue24AreRefusedWithTheirLine) {
+  const std::string pd9 = read_text(kExamples + "pd9.fll");
+  std::string deep = pd9, formula = "x";
+  for (int i = 1; i < 1500; ++i) formula += "+x";
+  deep.replace(deep.find("  term: positive Ramp 0 45"), 0, "  term: deep Function " + formula + "\n");
+  deep.replace(deep.find("  rule: if error is zero and rate is zero"), 0, "  rule: if error is deep then u is zero\n");
+  EXPECT_EQ(controller_from_text("deep.fll", deep).error(),
+            "deep.fll:23: term 'deep': a Function's formula of 2999 characters: a formula is at most 256");
+  std::string slow = pd9;
+  slow.replace(slow.find("WeightedAverage TakagiSugeno"), 28, "Centroid 100000000");
+  EXPECT_EQ(controller_from_text("slow.fll", slow).error(),
+            "slow.fll:36: defuzzifier Centroid with a resolution of 100000000: the resolution is from 1 to 1000");
+}
+
 // nxtloop run, as a user runs it, with a broken file: status 2, one line, FILE:LINE.
 TEST(ControllerChoice, BadFilesExitTwoWithOneLine) {
   std::ifstream in{kExamples + "pd9.fll"};
@@ -181,6 +251,14 @@ TEST(ControllerChoice, BadFilesExitTwoWithOneLine) {
       {"syntax.fll", edit("term: zero Triangle -45 0 45", "term: zero Triangle -45 0"), ":22: "},
       {"rule-syntax.fll", edit("if error is zero and rate is zero then u is zero", "if error is zero and rate zero then u is zero"),
        ":54: rule 'if error is zero and rate zero then u is zero'"},
+      {"slow.fll", edit("defuzzifier: WeightedAverage TakagiSugeno", "defuzzifier: Centroid 100000000"),
+       ":36: defuzzifier Centroid with a resolution of 100000000: the resolution is from 1 to 1000"},
+      {"deep-rule.fll", edit("if error is zero and rate is zero then u is zero",
+                             "if error is zero and rate is zero and error is zero and rate is zero and error is zero and "
+                             "rate is zero and error is zero and rate is zero and error is zero and rate is zero and "
+                             "error is zero and rate is zero and error is zero and rate is zero and error is zero and "
+                             "rate is zero and error is zero then u is zero"),
+       ":54: rule 'if error is zero and rate is zero and error is zero"},
   };
   for (const auto& c : cases) {
     SCOPED_TRACE(c.name);
