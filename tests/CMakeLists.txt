@@ -123,7 +123,7 @@ gtest_discover_tests(sim_usb_nxtemu_tests DISCOVERY_TIMEOUT 30 PROPERTIES TIMEOU
 # The classroom service over loopback HTTP.
 find_package(nlohmann_json REQUIRED)
 pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
-nxtloop_test(classroom_tests daemon/classroom_test.cpp)
+nxtloop_test(classroom_tests daemon/classroom_test.cpp daemon/hostile_client_test.cpp)
 target_link_libraries(classroom_tests PRIVATE nlohmann_json::nlohmann_json PkgConfig::HTTPLIB)
 target_compile_definitions(classroom_tests PRIVATE NXTLOOP_EXAMPLES_DIR="${PROJECT_SOURCE_DIR}/daemon/examples")
 if(NXTLOOP_BRICK_HELPER)

@@ -261,11 +261,10 @@ double Experiment::seconds(Clock::time_point t) const noexcept {
 Result<void> Experiment::check_powers(double left, double right) {
   if (control::is_motor_power(left) && control::is_motor_power(right)) return {};
   ++refused_outputs_;
-  const auto text = fmt::format(
-      "the controller's command is not a motor power (left {}, right {}; expected finite numbers from -100 to "
-      "100): the run is stopped and its motors braked (check the controller and its gains)",
-      left, right);
-  return make_error(Errc::InvalidArgument, text.c_str());
+  refused_powers_ = {left, right};
+  return make_error(Errc::InvalidArgument,
+                    "the controller's command is not a motor power (a finite number from -100 to 100): the run is "
+                    "stopped and its motors braked; check the controller and its gains");
 }
 
 Result<void> Experiment::drive(double left, double right) {

@@ -27,6 +27,7 @@
 #include <cstdint>
 #include <functional>
 #include <optional>
+#include <utility>
 #include <string>
 #include <vector>
 
@@ -143,6 +144,8 @@ class Experiment {
   std::uint64_t stale_samples() const noexcept { return stale_samples_; }
   // Commands that were not a motor power (control/motor_power.hpp): each ends the run.
   std::uint64_t refused_outputs() const noexcept { return refused_outputs_; }
+  // The last such command's left and right powers.
+  std::pair<double, double> refused_powers() const noexcept { return refused_powers_; }
   // The battery's voltage read at set-up, millivolts (0: not read).
   int battery_mv() const noexcept { return battery_mv_; }
   // Whether the helper runs the brick's side.
@@ -198,6 +201,7 @@ class Experiment {
   protocol::Clock::time_point heading_at_{};  // and about when the brick took it
   std::uint64_t stale_samples_ = 0;
   std::uint64_t refused_outputs_ = 0;
+  std::pair<double, double> refused_powers_{0.0, 0.0};
   protocol::Clock::time_point origin_{};
   LinkProbe probe_;
   struct CompassRead {

@@ -131,6 +131,10 @@ RunReport run_experiment(Experiment& experiment, Clock& clock, TelemetryWriter& 
       report.stale_samples = experiment.stale_samples();
       report.controller_not_a_number = experiment.controller_not_a_number();
       report.refused_outputs = experiment.refused_outputs();
+      if (report.refused_outputs > 0 && !report.failure.empty()) {
+        const auto [left, right] = experiment.refused_powers();
+        report.failure += fmt::format(" (left {}, right {})", left, right);
+      }
       report.helper = experiment.helper_active();
       report.helper_samples_lost = experiment.helper_samples_lost();
       report.helper_samples_skipped = experiment.helper_samples_skipped();

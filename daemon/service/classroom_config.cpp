@@ -164,7 +164,7 @@ Result<ClassroomConfig, std::string> parse_classroom_config(const std::string& t
   if (const auto* s = root["server"].as_table()) {
     c.only(*s,
            {"listen", "token", "log_dir", "helper_file", "max_streams", "tls_cert_file", "tls_key_file", "robot_loop",
-            "robot_loop_threads", "phase_budget_us"},
+            "robot_loop_threads", "phase_budget_us", "max_connections_per_client"},
            "[server]");
     double loop_threads = cfg.server.robot_loop_threads;
     c.number(*s, "robot_loop_threads", loop_threads, 1, 4);
@@ -189,6 +189,12 @@ Result<ClassroomConfig, std::string> parse_classroom_config(const std::string& t
       c.fail(*s->get("max_streams"), "max_streams must be a whole number");
     }
     cfg.server.max_streams = static_cast<std::size_t>(max_streams);
+    double per_client = static_cast<double>(cfg.server.max_connections_per_client);
+    c.number(*s, "max_connections_per_client", per_client, 1, 1024);
+    if (!c.failed() && per_client != std::floor(per_client)) {
+      c.fail(*s->get("max_connections_per_client"), "max_connections_per_client must be a whole number");
+    }
+    cfg.server.max_connections_per_client = static_cast<std::size_t>(per_client);
     c.string(*s, "tls_cert_file", cfg.server.tls_cert_file);
     c.string(*s, "tls_key_file", cfg.server.tls_key_file);
     if (!c.failed() && cfg.server.tls_cert_file.empty() != cfg.server.tls_key_file.empty()) {

@@ -514,6 +514,8 @@ const HttpCounters& HttpApi::counters() const { return server_->counters(); }
 
 void HttpApi::serve() { server_->serve(); }
 
+bool HttpApi::quiesce(std::chrono::milliseconds bound) { return server_->quiesce(bound); }
+
 void HttpApi::stop() {
   if (server_) server_->stop();
 }

@@ -57,6 +57,9 @@ class HttpApi {
   // The robots' shared runtime (robot_loop "fibers"): its wake-ups in /metrics. Call before serve.
   void set_runtime(const RobotRuntime* runtime) { runtime_ = runtime; }
   void stop();
+  // After serve() returned: whether the request workers finished within `bound`
+  // (HttpServer::quiesce).
+  bool quiesce(std::chrono::milliseconds bound);
   const HttpCounters& counters() const;
 
  private:
@@ -86,6 +89,9 @@ class HttpApi {
   std::string broker_site_, broker_websocket_, broker_daemon_;
   std::vector<std::unique_ptr<EventCache>> caches_;  // one a robot, for the telemetry streams  // one surface drawn at a time (a Python process)
 };
+
+// Where the dashboard's files are: $NXTLOOP_DASHBOARD, the installed copy, or the build's.
+std::string dashboard_dir();
 
 // Equal strings in a time that depends only on their lengths.
 bool constant_time_equal(const std::string& a, const std::string& b);

@@ -4,7 +4,12 @@
 #include <fmt/format.h>
 #include <pthread.h>
 
+#include <sys/resource.h>
+
+#include <algorithm>
+#include <condition_variable>
 #include <csignal>
+#include <mutex>
 #include <thread>
 
 #include "daemon/service/classroom_config.hpp"
@@ -13,6 +18,22 @@
 #include "daemon/service/mqtt_bridge.hpp"
 #include "daemon/loop/telemetry.hpp"
 #include "protocol/logging.hpp"
+
+namespace {
+
+// How long a signal's stop may take, from the signal to the exit.
+constexpr std::chrono::milliseconds kExitBound{4500};
+
+// Every connection is a descriptor: 1 024 of them, the robots' links and the log files need
+// more than the usual soft limit of 1 024.
+void raise_descriptor_limit() {
+  rlimit l{};
+  if (::getrlimit(RLIMIT_NOFILE, &l) != 0 || l.rlim_cur >= 8192) return;
+  l.rlim_cur = std::min<rlim_t>(l.rlim_max, 8192);
+  ::setrlimit(RLIMIT_NOFILE, &l);
+}
+
+}  // namespace
 
 int main(int argc, char** argv) {
   using namespace nxtloop;
@@ -59,7 +80,9 @@ int main(int argc, char** argv) {
   sigemptyset(&signals);
   sigaddset(&signals, SIGINT);
   sigaddset(&signals, SIGTERM);
+  sigaddset(&signals, SIGUSR2);  // main's word to the signal thread that it is done
   pthread_sigmask(SIG_BLOCK, &signals, nullptr);
+  raise_descriptor_limit();
   ::signal(SIGPIPE, SIG_IGN);
 
   // Files a killed daemon left with a torn last row are mended before any new run.
@@ -99,11 +122,25 @@ int main(int argc, char** argv) {
       return 2;
     }
   }
+  // A signal stops the server; then every robot's motors are stopped, and the process exits
+  // within kExitBound whatever its request workers or its broker do (a worker's request is
+  // not waited for: its answer would go nowhere).
+  std::mutex exit_mutex;
+  std::condition_variable exited;
+  bool done = false;
   std::thread waiter{[&] {
     int sig = 0;
     sigwait(&signals, &sig);
+    if (sig == SIGUSR2) return;  // main's own: it stopped for another reason
     fmt::print(stderr, "nxtloopd: {}: stopping every robot\n", sig == SIGINT ? "SIGINT" : "SIGTERM");
     api.stop();
+    std::unique_lock lock{exit_mutex};
+    if (!exited.wait_for(lock, kExitBound, [&] { return done; })) {
+      fmt::print(stderr, "nxtloopd: still stopping after {} s: exiting now\n",
+                 std::chrono::duration<double>(kExitBound).count());
+      std::fflush(stderr);
+      std::_Exit(1);
+    }
   }};
   const bool v6 = config->server.host.find(':') != std::string::npos;
   fmt::print("ready {}://{}{}{}:{}/ ({} robots)\n", config->server.tls_cert_file.empty() ? "http" : "https",
@@ -116,9 +153,21 @@ int main(int argc, char** argv) {
     std::this_thread::sleep_for(std::chrono::milliseconds{150});  // the robots' last states published
     bridge->stop();                                                // then "offline"
   }
+  {
+    std::lock_guard lock{exit_mutex};
+    done = true;
+  }
+  exited.notify_all();
   if (waiter.joinable()) {
-    pthread_kill(waiter.native_handle(), SIGTERM);  // if the server stopped for another reason
+    pthread_kill(waiter.native_handle(), SIGUSR2);  // if the server stopped for another reason
     waiter.join();
+  }
+  if (!api.quiesce(std::chrono::milliseconds{500})) {
+    // A worker still runs a request (a surface's drawing, a check to its budget): its answer
+    // would go nowhere, and the robots are stopped and their CSVs flushed.
+    fmt::print(stderr, "nxtloopd: a request was still being served: not waited for\n");
+    std::fflush(nullptr);
+    std::_Exit(0);
   }
   return 0;
 }

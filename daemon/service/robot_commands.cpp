@@ -10,6 +10,7 @@
 #include <optional>
 #include <vector>
 
+#include "control/gain_limits.hpp"
 #include "daemon/loop/controller_choice.hpp"
 
 namespace nxtloop::daemon {
@@ -65,6 +66,10 @@ CommandAnswer gains(ClassroomRobot& r, const json& body) {
   for (auto [key, out] : {std::pair{"ge", &ge}, std::pair{"gr", &gr}, std::pair{"gu", &gu}}) {
     if (auto why = finite(body, key, *out, -1e6, 1e6)) return bad(*why);
   }
+  // In the robot's law's units, within its ranges (control/gain_limits.hpp).
+  const auto unit = r.snapshot().settings.config.law == ControlLaw::Compensated ? control::RateUnit::PerSecond
+                                                                                : control::RateUnit::PerSample;
+  if (auto why = control::check_fuzzy_gains(unit, ge, gr, gu)) return bad(*why);
   r.set_gains(ge, gr, gu);
   return done();
 }

@@ -253,6 +253,58 @@ TEST(Mqtt, TwoDaemonsOneBrokerCommandsRestartsAndTheLastWill) {
   std::filesystem::remove_all(dir);
 }
 
+// Issue 24, item 2: a setpoint whose "id" was an array nested 200 000 deep (400 KB) crashed
+// the daemon (the reply echoed it, recursively); payloads had no size limit. Now a payload
+// over 16 KiB is refused unread, one nested past 32 levels is refused before it is parsed, an
+// id is echoed only when a short scalar, and a controller over the file's limits is refused
+// (then start runs the robot on its previous controller: the fiber's stack holds).
+TEST(Mqtt, AHostileCommandIsRefusedAndTheDaemonLivesOn) {
+  if (::access(kBroker, X_OK) != 0) GTEST_SKIP() << "mosquitto is not installed (scripts/setup installs it)";
+  const auto dir = std::filesystem::temp_directory_path() / ("nxtloop-mqtt-hostile-" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  const int port = free_port();
+  const std::string site = "h" + std::to_string(::getpid());
+  Broker broker{dir, port};
+  Daemon d{dir, "d", port, site, robots("s")};
+  ASSERT_GT(d.port, 0);
+  Listener bus{port, site};
+  ASSERT_TRUE(bus.connected());
+  ASSERT_TRUE(eventually([&] { return bus.state("s1") && bus.state("s2"); }, 20s));
+  const std::string deep = std::string(200000, '[') + std::string(200000, ']');
+  bus.command("s2", "setpoint", "{\"target_deg\": 10, \"id\": " + deep + "}");
+  bus.command("s2", "setpoint", "{\"target_deg\": 10, \"id\": " + std::string(5000, '[') + std::string(5000, ']') + "}");
+  bus.command("s2", "setpoint", "{\"target_deg\": 11, \"id\": [[[1]]]}");
+  bus.command("s2", "setpoint", "{\"target_deg\": 12, \"id\": \"" + std::string(100, 'x') + "\"}");
+  std::string formula = "x";
+  for (int i = 0; i < 1499; ++i) formula += "+x";
+  const std::string fll =
+      "Engine: deep\nInputVariable: error\n  range: -180 180\n  term: deep Function " + formula +
+      "\n  term: p Ramp -180 180\nInputVariable: rate\n  range: -1 1\n  term: any Rectangle -1 1\nOutputVariable: u\n"
+      "  range: -100 100\n  defuzzifier: WeightedAverage\n  default: 0\n  term: p Constant 50\nRuleBlock: r\n"
+      "  conjunction: Minimum\n  activation: General\n  rule: if error is deep then u is p\n";
+  bus.command("s2", "controller", json{{"kind", "fll"}, {"name", "deep.fll"}, {"text", fll}}.dump());
+  bus.command("s2", "start", "");
+  ASSERT_TRUE(eventually([&] { return bus.replies().size() >= 6; }, 20s)) << bus.replies().size();
+  const auto replies = bus.replies();
+  const auto reply = [&](std::size_t i) { return json::parse(replies.at(i).second); };
+  EXPECT_EQ(reply(0)["ok"], false);
+  EXPECT_NE(reply(0)["error"].get<std::string>().find("at most 16 KiB"), std::string::npos) << reply(0);
+  EXPECT_EQ(reply(1)["ok"], false);
+  EXPECT_NE(reply(1)["error"].get<std::string>().find("nested over 32"), std::string::npos) << reply(1);
+  EXPECT_EQ(reply(2)["ok"], true);
+  EXPECT_FALSE(reply(2).contains("id")) << reply(2);  // not a scalar: not echoed
+  EXPECT_EQ(reply(3)["ok"], true);
+  EXPECT_FALSE(reply(3).contains("id")) << reply(3);  // over 64 bytes: not echoed
+  EXPECT_EQ(reply(4)["ok"], false);
+  EXPECT_NE(reply(4)["error"].get<std::string>().find("deep.fll:"), std::string::npos) << reply(4);
+  EXPECT_EQ(reply(5)["ok"], true);
+  ASSERT_TRUE(eventually([&] { return d.get("/api/robots/s2")["state"] == "running"; }, 10s));
+  EXPECT_EQ(d.get("/api/robots/s2")["target_deg"], 12.0);
+  EXPECT_TRUE(d.get("/api/robots").is_array()) << "the daemon stopped answering";
+  d.process->terminate();
+  std::filesystem::remove_all(dir);
+}
+
 // The example broker ACL (daemon/examples/mosquitto/nxtloop.acl): a daemon's account for its
 // robots, a student's account named as their robot commands it and only it.
 TEST(Mqtt, TheExampleAclLetsAStudentCommandOnlyTheirRobot) {

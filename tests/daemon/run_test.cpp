@@ -4,12 +4,14 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <cmath>
 #include <csignal>
 #include <fstream>
 #include <regex>
 #include <sstream>
 #include <thread>
 
+#include "control/motor_power.hpp"
 #include "daemon/cli/run_command.hpp"
 #include "sim/memory_link.hpp"
 #include "sim/sim_clock.hpp"
@@ -356,6 +358,44 @@ TEST(RunFailsafe, TheEndOfARunStopsTheMotors) {
   EXPECT_TRUE(report.ok);
   EXPECT_TRUE(report.motors_stopped);
   rig.expect_stopped();
+}
+
+// Issue 24, item 6: gains of 1e308 made u NaN, and std::clamp lets NaN through to
+// std::lround (undefined behaviour): power_a read -9.22e18 and the robot kept turning. A
+// command that is not a motor power now ends the run before anything is sent, with the
+// motors braked and the reason named. (The configuration and the API refuse such gains
+// before a run: control/gain_limits.hpp; here they are set behind the checks' back.)
+TEST(RunFailsafe, ACommandThatIsNotAMotorPowerEndsTheRunWithTheMotorsStopped) {
+  for (const auto law : {ControlLaw::Compensated, ControlLaw::Paper}) {
+    Rig rig;
+    ExperimentConfig cfg;
+    cfg.law = law;
+    cfg.max_cycles = 300;
+    cfg.controller.kind = ControllerKind::Pid;
+    cfg.controller.spec = "pid";
+    cfg.controller.pid = std::array<double, 3>{1e308, 1e308, 1e308};
+    std::atomic<int> stop{0};
+    const auto report = run_rig(rig, cfg, stop);
+    EXPECT_FALSE(report.ok);
+    EXPECT_NE(report.failure.find("not a motor power"), std::string::npos) << report.failure;
+    EXPECT_EQ(report.refused_outputs, 1u);
+    EXPECT_TRUE(report.motors_stopped);
+    rig.expect_stopped();
+  }
+}
+
+TEST(MotorPower, DefinedForEveryInput) {
+  EXPECT_EQ(control::to_motor_power(std::nan("")), 0);
+  EXPECT_EQ(control::to_motor_power(INFINITY), 100);
+  EXPECT_EQ(control::to_motor_power(-INFINITY), -100);
+  EXPECT_EQ(control::to_motor_power(1e19), 100);
+  EXPECT_EQ(control::to_motor_power(-9.22e18), -100);
+  EXPECT_EQ(control::to_motor_power(100.4), 100);
+  EXPECT_EQ(control::to_motor_power(-99.6), -100);
+  EXPECT_EQ(control::to_motor_power(12.5), 13);
+  EXPECT_TRUE(control::is_motor_power(-100.0));
+  EXPECT_FALSE(control::is_motor_power(100.0001));
+  EXPECT_FALSE(control::is_motor_power(std::nan("")));
 }
 
 TEST(RunFailsafe, ASignalStopsTheMotors) {
