@@ -2,11 +2,13 @@
 #include "protocol/fiber_loop.hpp"
 
 #include <boost/context/fiber.hpp>
-#include <boost/context/protected_fixedsize_stack.hpp>
+#include <boost/context/stack_context.hpp>
 
 #include <pthread.h>
+#include <signal.h>
 #include <sys/epoll.h>
 #include <sys/eventfd.h>
+#include <sys/mman.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -16,6 +18,7 @@
 #include <deque>
 #include <exception>
 #include <mutex>
+#include <new>
 #include <stdexcept>
 #include <system_error>
 #include <thread>
@@ -63,9 +66,10 @@ struct Fiber {
   bool waiting = false;
   int wait_fd = -1;        // the descriptor waited for (armed in the epoll set), or -1
   std::uint32_t revents = 0;
-  // The stack, for the sanitizer's annotations.
+  // The stack's usable part, for the sanitizer's annotations.
   const void* stack_bottom = nullptr;
   std::size_t stack_size = 0;
+  std::string name;  // for the guard registry's line
 #ifdef NXTLOOP_ASAN_FIBERS
   void* fake_stack = nullptr;
 #endif
@@ -79,17 +83,300 @@ struct Timer {
   bool operator>(const Timer& o) const noexcept { return at != o.at ? at > o.at : order > o.order; }
 };
 
-// protected_fixedsize_stack, telling the fiber where its stack is.
-struct RecordingStack {
-  ctx::protected_fixedsize_stack inner;
+// ---- The guard registry: the live fibers' guard ranges, read by the fault handler ----
+//
+// Entries in chunks that are never freed (a chunk is added when every entry is taken), each
+// claimed with a compare-exchange and published by its state: the handler reads them with
+// atomic loads only (async-signal-safe), while other loops' threads add and drop theirs.
+
+constexpr std::size_t kGuardBytes = 64 * 1024;
+constexpr std::size_t kNameBytes = 48;
+
+struct GuardEntry {
+  enum : std::uint32_t { kFree = 0, kWriting = 1, kLive = 2 };
+  std::atomic<std::uint32_t> state{kFree};
+  std::atomic<std::uintptr_t> lo{0}, hi{0};  // the guard: [lo, hi)
+  std::atomic<std::uint64_t> usable_kib{0};
+  std::array<std::atomic<char>, kNameBytes> name{};  // NUL-terminated
+};
+static_assert(std::atomic<std::uintptr_t>::is_always_lock_free && std::atomic<std::uint32_t>::is_always_lock_free &&
+              std::atomic<char>::is_always_lock_free);
+
+struct GuardChunk {
+  std::array<GuardEntry, 128> entries;
+  std::atomic<GuardChunk*> next{nullptr};
+};
+
+GuardChunk g_guards;  // the first chunk; the others are new'd and kept for the process's life
+
+GuardEntry* register_guard(std::uintptr_t lo, std::uintptr_t hi, std::size_t usable, std::string_view name) {
+  for (GuardChunk* c = &g_guards;;) {
+    for (auto& e : c->entries) {
+      std::uint32_t expected = GuardEntry::kFree;
+      if (!e.state.compare_exchange_strong(expected, GuardEntry::kWriting, std::memory_order_acquire)) continue;
+      e.lo.store(lo, std::memory_order_relaxed);
+      e.hi.store(hi, std::memory_order_relaxed);
+      e.usable_kib.store(usable / 1024, std::memory_order_relaxed);
+      const std::size_t n = std::min(name.size(), kNameBytes - 1);
+      for (std::size_t i = 0; i < n; ++i) e.name[i].store(name[i], std::memory_order_relaxed);
+      e.name[n].store('\0', std::memory_order_relaxed);
+      e.state.store(GuardEntry::kLive, std::memory_order_release);
+      return &e;
+    }
+    GuardChunk* next = c->next.load(std::memory_order_acquire);
+    if (next == nullptr) {
+      auto fresh = std::make_unique<GuardChunk>();
+      if (c->next.compare_exchange_strong(next, fresh.get(), std::memory_order_acq_rel)) {
+        next = fresh.release();
+      }  // else another thread added one: next is it, and ours goes
+    }
+    c = next;
+  }
+}
+
+void unregister_guard(GuardEntry* e) noexcept {
+  if (e != nullptr) e->state.store(GuardEntry::kFree, std::memory_order_release);
+}
+
+// The live entry whose guard holds `addr`, or null; its name and size copied out (the entry
+// is checked again after the copy: another thread may have reused it meanwhile).
+const GuardEntry* find_guard(std::uintptr_t addr, char (&name)[kNameBytes], std::uint64_t& usable_kib) noexcept {
+  for (const GuardChunk* c = &g_guards; c != nullptr; c = c->next.load(std::memory_order_acquire)) {
+    for (const auto& e : c->entries) {
+      if (e.state.load(std::memory_order_acquire) != GuardEntry::kLive) continue;
+      const auto lo = e.lo.load(std::memory_order_relaxed), hi = e.hi.load(std::memory_order_relaxed);
+      if (addr < lo || addr >= hi) continue;
+      for (std::size_t i = 0; i < kNameBytes; ++i) name[i] = e.name[i].load(std::memory_order_relaxed);
+      name[kNameBytes - 1] = '\0';
+      usable_kib = e.usable_kib.load(std::memory_order_relaxed);
+      std::atomic_thread_fence(std::memory_order_acquire);
+      if (e.state.load(std::memory_order_relaxed) == GuardEntry::kLive && e.lo.load(std::memory_order_relaxed) == lo) {
+        return &e;
+      }
+    }
+  }
+  return nullptr;
+}
+
+// ---- The fault handler ----
+
+struct sigaction g_previous_segv {}, g_previous_bus {};
+
+// Appends to a fixed buffer (no allocation, no locale: async-signal-safe).
+struct LineBuffer {
+  char text[256];
+  std::size_t n = 0;
+  void put(const char* s) noexcept {
+    while (*s != '\0' && n < sizeof text) text[n++] = *s++;
+  }
+  void put_unsigned(std::uint64_t v, unsigned base) noexcept {
+    char digits[24];
+    std::size_t k = 0;
+    do {
+      digits[k++] = "0123456789abcdef"[v % base];
+      v /= base;
+    } while (v != 0);
+    while (k > 0 && n < sizeof text) text[n++] = digits[--k];
+  }
+};
+
+void write_all(const char* p, std::size_t n) noexcept {
+  while (n > 0) {
+    const ssize_t w = ::write(STDERR_FILENO, p, n);
+    if (w < 0 && errno == EINTR) continue;
+    if (w <= 0) return;
+    p += w;
+    n -= static_cast<std::size_t>(w);
+  }
+}
+
+void on_fault(int sig, siginfo_t* info, void* uctx) {
+  const int saved_errno = errno;
+  const struct sigaction& previous = sig == SIGBUS ? g_previous_bus : g_previous_segv;
+  // A fault the kernel raised (si_code > 0), not a signal some process sent.
+  const bool fault = info != nullptr && info->si_code > 0;
+  if (fault) {
+    char name[kNameBytes];
+    std::uint64_t kib = 0;
+    const auto addr = reinterpret_cast<std::uintptr_t>(info->si_addr);
+    if (find_guard(addr, name, kib) != nullptr) {
+      LineBuffer line;
+      line.put("nxtloop: fiber '");
+      line.put(name);
+      line.put("' overflowed its ");
+      line.put_unsigned(kib, 10);
+      line.put(" KiB stack (fault at 0x");
+      line.put_unsigned(addr, 16);
+      line.put("): the process stops\n");
+      write_all(line.text, line.n);
+      // The handling there was before takes the fault again as the instruction runs again
+      // (the default: a core, the process killed by the signal).
+      ::sigaction(sig, &previous, nullptr);
+      errno = saved_errno;
+      return;
+    }
+  }
+  // Anything else: to the previous handling, unchanged.
+  if ((previous.sa_flags & SA_SIGINFO) != 0) {
+    if (previous.sa_sigaction != nullptr) previous.sa_sigaction(sig, info, uctx);
+  } else if (previous.sa_handler == SIG_IGN && !fault) {
+    // ignored, as it was
+  } else if (previous.sa_handler == SIG_DFL || previous.sa_handler == SIG_IGN) {
+    // (A fault cannot be ignored: the kernel would have killed the process.) The default
+    // again, and the signal again: a fault by its instruction running again, a sent signal
+    // by raise (pending until this handler returns).
+    struct sigaction dfl {};
+    dfl.sa_handler = SIG_DFL;
+    sigemptyset(&dfl.sa_mask);
+    ::sigaction(sig, &dfl, nullptr);
+    if (!fault) ::raise(sig);
+  } else {
+    previous.sa_handler(sig);
+  }
+  errno = saved_errno;
+}
+
+void install_fault_handler() {
+  static const bool installed = [] {
+    struct sigaction sa {};
+    sa.sa_sigaction = on_fault;
+    sa.sa_flags = SA_SIGINFO | SA_ONSTACK;
+    sigemptyset(&sa.sa_mask);
+    // The previous actions are read before ours goes in: the handler never sees them unset.
+    ::sigaction(SIGSEGV, nullptr, &g_previous_segv);
+    ::sigaction(SIGBUS, nullptr, &g_previous_bus);
+    ::sigaction(SIGSEGV, &sa, nullptr);
+    ::sigaction(SIGBUS, &sa, nullptr);
+    return true;
+  }();
+  (void)installed;
+}
+
+// The loop thread's alternate signal stack (the fault handler cannot run on the fiber's
+// stack that overflowed). A thread that already has one keeps it (AddressSanitizer sets its
+// own on every thread, and frees what it finds there when the thread ends).
+class AltStack {
+ public:
+  AltStack() {
+    stack_t current{};
+    if (::sigaltstack(nullptr, &current) == 0 && (current.ss_flags & SS_DISABLE) == 0) return;
+    const std::size_t page = static_cast<std::size_t>(::sysconf(_SC_PAGESIZE));
+    bytes_ = 64 * 1024;
+    void* p = ::mmap(nullptr, bytes_ + page, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS | MAP_STACK, -1, 0);
+    if (p == MAP_FAILED) return;  // no alternate stack: an overflow dies by SIGSEGV, unexplained
+    ::mprotect(p, page, PROT_NONE);
+    stack_t ss{};
+    ss.ss_sp = static_cast<char*>(p) + page;
+    ss.ss_size = bytes_;
+    if (::sigaltstack(&ss, nullptr) != 0) {
+      ::munmap(p, bytes_ + page);
+      return;
+    }
+    map_ = p;
+    page_ = page;
+  }
+  ~AltStack() {
+    if (map_ == nullptr) return;
+    stack_t off{};
+    off.ss_flags = SS_DISABLE;
+    ::sigaltstack(&off, nullptr);
+    ::munmap(map_, bytes_ + page_);
+  }
+  AltStack(const AltStack&) = delete;
+  AltStack& operator=(const AltStack&) = delete;
+
+ private:
+  void* map_ = nullptr;
+  std::size_t bytes_ = 0, page_ = 0;
+};
+
+// ---- The stacks ----
+
+// The deepest the stack [bottom, top) was used, bytes from its top: the lowest page the
+// kernel has mapped (a page is mapped when first touched), and in it the lowest byte that
+// is not zero (the mapping was all zeros). Not instrumented: the sanitizer may still hold
+// redzones of the fiber's last frames as poisoned.
+#ifdef NXTLOOP_ASAN_FIBERS
+__attribute__((no_sanitize_address))
+#endif
+std::size_t stack_depth(const char* bottom, const char* top, std::size_t page) noexcept {
+  const std::size_t pages = static_cast<std::size_t>(top - bottom) / page;
+  unsigned char resident[64];
+  for (std::size_t first = 0; first < pages; first += sizeof resident) {
+    const std::size_t n = std::min(sizeof resident, pages - first);
+    if (::mincore(const_cast<char*>(bottom + first * page), n * page, resident) != 0) return 0;
+    for (std::size_t i = 0; i < n; ++i) {
+      if ((resident[i] & 1) == 0) continue;
+      const char* lowest = bottom + (first + i) * page;
+      const auto* word = reinterpret_cast<const volatile std::uint64_t*>(lowest);
+      const auto* end = reinterpret_cast<const volatile std::uint64_t*>(lowest + page);
+      while (word < end && *word == 0) ++word;
+      // A page all zeros (read only, or zeros written): the page's start, an upper bound.
+      const char* deepest = word < end ? reinterpret_cast<const char*>(const_cast<const std::uint64_t*>(word)) : lowest;
+      return static_cast<std::size_t>(top - deepest);
+    }
+  }
+  return 0;
+}
+
+// A fiber's stack: `usable` bytes (rounded up to pages) above kGuardBytes of PROT_NONE, in
+// one private anonymous mapping (committed only as touched), its guard in the registry
+// while it lives; at its end, how deep it went goes to the loop's high-water mark. In place
+// of Boost's protected_fixedsize_stack, whose guard is right (the mapping's lowest page,
+// below the lowest usable byte) but one page, which a frame larger than 4 KiB can step
+// over (the project is not built with -fstack-clash-protection, GCC 12's default is off),
+// and whose mprotect is checked only by an assert that NDEBUG removes. The stack_context is
+// Boost's own convention: sp the top, size the whole mapping.
+struct GuardedStack {
+  std::size_t usable;
   Fiber* fiber;
+  std::atomic<std::uint64_t>* high_water;
+  GuardEntry* entry = nullptr;
+
   ctx::stack_context allocate() {
-    auto sc = inner.allocate();
-    fiber->stack_size = sc.size;
-    fiber->stack_bottom = static_cast<const char*>(sc.sp) - sc.size;
+    const std::size_t page = static_cast<std::size_t>(::sysconf(_SC_PAGESIZE));
+    const std::size_t size = (usable + page - 1) / page * page;
+    const std::size_t guard = (kGuardBytes + page - 1) / page * page;
+    void* base = ::mmap(nullptr, guard + size, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS | MAP_STACK, -1, 0);
+    if (base == MAP_FAILED) throw std::bad_alloc{};
+    // The guard at the mapping's low end, below the lowest usable byte (stacks grow down).
+    if (::mprotect(base, guard, PROT_NONE) != 0) {
+      const int err = errno;
+      ::munmap(base, guard + size);
+      throw std::system_error(err, std::generic_category(), "mprotect of a fiber's stack guard");
+    }
+#ifdef MADV_NOHUGEPAGE
+    ::madvise(static_cast<char*>(base) + guard, size, MADV_NOHUGEPAGE);  // touched pages only, 4 KiB each
+#endif
+    char* const bottom = static_cast<char*>(base) + guard;
+    try {
+      entry = register_guard(reinterpret_cast<std::uintptr_t>(base), reinterpret_cast<std::uintptr_t>(bottom), size,
+                             fiber->name);
+    } catch (...) {
+      ::munmap(base, guard + size);
+      throw;
+    }
+    fiber->stack_bottom = bottom;
+    fiber->stack_size = size;
+    ctx::stack_context sc;
+    sc.size = guard + size;  // the whole mapping, as deallocate reads it
+    sc.sp = bottom + size;   // the top: the stack grows down from it
     return sc;
   }
-  void deallocate(ctx::stack_context& sc) noexcept { inner.deallocate(sc); }
+
+  void deallocate(ctx::stack_context& sc) noexcept {
+    const std::size_t page = static_cast<std::size_t>(::sysconf(_SC_PAGESIZE));
+    char* const top = static_cast<char*>(sc.sp);
+    char* const base = top - sc.size;
+    const std::size_t guard = (kGuardBytes + page - 1) / page * page;
+    const std::uint64_t depth = stack_depth(base + guard, top, page);
+    std::uint64_t seen = high_water->load(std::memory_order_relaxed);
+    while (depth > seen && !high_water->compare_exchange_weak(seen, depth, std::memory_order_relaxed)) {
+    }
+    unregister_guard(entry);
+    entry = nullptr;
+    ::munmap(base, sc.size);
+  }
 };
 
 constexpr std::uint64_t kEventFdKey = ~std::uint64_t{0};
@@ -101,6 +388,7 @@ constexpr Clock::duration kCoalesceWindow = std::chrono::microseconds{250};
 }  // namespace
 
 struct FiberLoop::Impl {
+  std::string name;
   std::size_t stack_bytes;
   int epoll_fd = -1;
   int event_fd = -1;
@@ -129,6 +417,8 @@ struct FiberLoop::Impl {
   std::atomic<std::uint64_t> wakeups{0}, resumes{0}, fibers{0}, spawned{0}, timer_count{0};
   std::array<std::atomic<std::uint64_t>, kLatenessBucketsMs.size() + 1> timer_lateness{};
   std::atomic<std::uint64_t> timer_lateness_sum_ns{0};
+  std::atomic<std::uint64_t> stack_high_water{0};
+  std::atomic<std::uint64_t> fiber_numbers{0};  // for the fibers' default names
 
   void main();
   void take_posted();
@@ -150,7 +440,12 @@ FiberLoop::FiberLoop(std::string name, std::size_t stack_bytes) : impl_(std::mak
 #ifdef NXTLOOP_ASAN_FIBERS
   stack_bytes *= 4;  // the sanitizer's frames are larger, and its redzones sit on the stack
 #endif
-  impl_->stack_bytes = stack_bytes;
+  const std::size_t page = static_cast<std::size_t>(::sysconf(_SC_PAGESIZE));
+  impl_->stack_bytes = (std::max<std::size_t>(stack_bytes, page) + page - 1) / page * page;
+  impl_->name = name.substr(0, 15);
+  // Under AddressSanitizer too: its own handler is the previous one and gets every fault
+  // (a fiber's overflow after the line: its report, then its exit).
+  install_fault_handler();
   impl_->epoll_fd = ::epoll_create1(EPOLL_CLOEXEC);
   if (impl_->epoll_fd < 0) throw std::system_error(errno, std::generic_category(), "epoll_create1");
   impl_->event_fd = ::eventfd(0, EFD_CLOEXEC | EFD_NONBLOCK);
@@ -167,7 +462,7 @@ FiberLoop::FiberLoop(std::string name, std::size_t stack_bytes) : impl_(std::mak
   impl_->ready.reserve(256);
   impl_->running.reserve(256);
   impl_->thread = std::thread{[p = impl_.get()] { p->main(); }};
-  ::pthread_setname_np(impl_->thread.native_handle(), name.substr(0, 15).c_str());
+  ::pthread_setname_np(impl_->thread.native_handle(), impl_->name.c_str());
 }
 
 FiberLoop::~FiberLoop() {
@@ -189,10 +484,12 @@ FiberLoop::Stats FiberLoop::stats() const noexcept {
   for (std::size_t b = 0; b < s.timer_lateness.size(); ++b)
     s.timer_lateness[b] = impl_->timer_lateness[b].load(std::memory_order_relaxed);
   s.timer_lateness_sum_ns = impl_->timer_lateness_sum_ns.load(std::memory_order_relaxed);
+  s.stack_bytes = impl_->stack_bytes;
+  s.stack_high_water = impl_->stack_high_water.load(std::memory_order_relaxed);
   return s;
 }
 
-void FiberLoop::run(const std::function<void()>& task) {
+void FiberLoop::run(const std::function<void()>& task, std::string_view fiber_name) {
   if (tl_loop == impl_.get() && tl_loop->current != nullptr) {
     task();
     return;
@@ -201,6 +498,8 @@ void FiberLoop::run(const std::function<void()>& task) {
   auto fiber = std::make_unique<Fiber>();
   fiber->task = &task;
   fiber->completion = &done;
+  fiber->name = fiber_name.empty() ? impl_->name + "#" + std::to_string(impl_->fiber_numbers.fetch_add(1) + 1)
+                                   : std::string{fiber_name.substr(0, kNameBytes - 1)};
   {
     std::lock_guard lock{impl_->post_mutex};
     if (impl_->stopping) throw std::logic_error("FiberLoop::run after the loop began to stop");
@@ -233,7 +532,7 @@ void FiberLoop::Impl::take_posted() {
 void FiberLoop::Impl::spawn(std::unique_ptr<Fiber> f) {
   // What may throw (the stack, room in the vectors) comes first; the slot is taken last.
   Fiber* p = f.get();
-  p->self = ctx::fiber{std::allocator_arg, RecordingStack{ctx::protected_fixedsize_stack{stack_bytes}, p},
+  p->self = ctx::fiber{std::allocator_arg, GuardedStack{stack_bytes, p, &stack_high_water},
                        [this, p](ctx::fiber&& back) {
 #ifdef NXTLOOP_ASAN_FIBERS
                          __sanitizer_finish_switch_fiber(nullptr, &loop_stack_bottom, &loop_stack_size);
@@ -413,6 +712,7 @@ void FiberLoop::Impl::wait_for_events() {
 }
 
 void FiberLoop::Impl::main() {
+  const AltStack alt_stack;  // for the fault handler, while the loop runs
   tl_loop = this;
   for (;;) {
     take_posted();

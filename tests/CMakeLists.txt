@@ -106,6 +106,9 @@ if(NXTLOOP_BRICK_HELPER)
 endif()
 # Its operator new/delete pair malloc and free on purpose.
 target_compile_options(daemon_alloc_tests PRIVATE -Wno-mismatched-new-delete)
+# A fiber's stack against a fuzzy system at every limit, evaluated and in a whole run.
+nxtloop_test(fiber_stack_tests daemon/fiber_stack_test.cpp)
+target_link_libraries(fiber_stack_tests PRIVATE PkgConfig::FUZZYLITE)
 
 # nxtemu --usb -- COMMAND: clients in their own processes.
 add_executable(sim_usb_nxtemu_tests sim/usb_nxtemu_test.cpp)

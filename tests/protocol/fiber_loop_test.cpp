@@ -3,15 +3,26 @@
 // wake-up, a sleep never ends early, a descriptor's wait yields to the other fibers and
 // ends when the descriptor is ready or at its timeout, a task's exception reaches the
 // caller, and a stream link to a brick works unchanged on a fiber. Counts, not times: the
-// real clock is used only to wait, never asserted (the machine's timers are late).
+// real clock is used only to wait, never asserted (the machine's timers are late). A fiber's
+// stack: its high-water mark is reported, it can be used to its end, and an overflow kills
+// the process with one line that says so (death tests), while any other fault goes on to the
+// handling that was there before.
 #include <gtest/gtest.h>
+#include <signal.h>
+#include <sys/mman.h>
+#include <sys/prctl.h>
 #include <sys/socket.h>
 #include <unistd.h>
 
 #include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <cstdlib>
+#include <cstring>
+#include <ostream>
 #include <stdexcept>
+#include <string>
+#include <string_view>
 #include <thread>
 #include <vector>
 
@@ -264,6 +275,192 @@ TEST(FiberLoop, AStreamLinkTalksToABrickFromAFiber) {
   EXPECT_EQ(mv, 9000);
   EXPECT_EQ(peer.requests(), 5);
   EXPECT_GE(loop.stats().wakeups - wakeups_before, 5u);  // each reply woke the loop, not a thread of the link's
+}
+
+// ---- The stack ----
+
+#if defined(__SANITIZE_ADDRESS__)
+#define NXTLOOP_TEST_ASAN 1
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+#define NXTLOOP_TEST_ASAN 1
+#endif
+#endif
+#ifdef NXTLOOP_TEST_ASAN
+constexpr std::size_t kStackScale = 4;  // FiberLoop gives each fiber four times the stack asked for
+#else
+constexpr std::size_t kStackScale = 1;
+#endif
+
+// Writes `bytes` of this frame's stack (alloca: on the real stack under the sanitizer too,
+// never on its fake stack).
+[[gnu::noinline]] void use_stack(std::size_t bytes) {
+  auto* p = static_cast<volatile char*>(__builtin_alloca(bytes));
+  for (std::size_t i = 0; i < bytes; ++i) p[i] = 1;
+}
+
+TEST(FiberLoop, ReportsTheDeepestAnyFinishedFibersStackWent) {
+  FiberLoop loop;
+  EXPECT_EQ(loop.stats().stack_bytes, kDefaultFiberStackBytes * kStackScale);
+  EXPECT_EQ(loop.stats().stack_high_water, 0u);
+  loop.run([] {});
+  const auto shallow = loop.stats().stack_high_water;
+  EXPECT_GT(shallow, 0u);  // the fiber's own record and first frames, at the top
+  EXPECT_LT(shallow, 16u * 1024 * kStackScale);
+  loop.run([] { use_stack(64 * 1024); });
+  const auto deep = loop.stats().stack_high_water;
+  EXPECT_GE(deep, 64u * 1024);
+  EXPECT_LT(deep, 64u * 1024 + 16u * 1024 * kStackScale);
+  loop.run([] {});
+  EXPECT_EQ(loop.stats().stack_high_water, deep);  // the deepest yet, not the last
+  FiberLoop::Stats sum;
+  sum += loop.stats();
+  sum += FiberLoop{}.stats();
+  EXPECT_EQ(sum.stack_high_water, deep);  // the largest of the loops', not their sum
+}
+
+// The guard is below the lowest usable byte: all of the stack asked for is there.
+TEST(FiberLoop, AFiberCanUseItsWholeStack) {
+  FiberLoop loop{"whole-stack", 128 * 1024};
+  const std::size_t bytes = loop.stats().stack_bytes;
+  EXPECT_EQ(bytes, 128u * 1024 * kStackScale);
+  loop.run([&] { use_stack(bytes - 8 * 1024); });  // the record and the frames above take less than 8 KiB
+  EXPECT_GE(loop.stats().stack_high_water, bytes - 8 * 1024);
+  EXPECT_LE(loop.stats().stack_high_water, bytes);
+}
+
+// ---- Faults (death tests: each runs in a child of its own) ----
+
+// Recurses until the stack runs out: 1 KiB a frame (under the guard's 64 KiB: the fault is
+// in the guard), and the call cannot be made a loop of (its frame is read after it).
+[[gnu::noinline]] int recurse_forever(volatile int* depth) {
+  volatile char frame[1024];
+  frame[0] = static_cast<char>(*depth);
+  frame[sizeof frame - 1] = frame[0];
+  *depth = *depth + 1;
+  if (*depth > 0) return recurse_forever(depth) + frame[sizeof frame - 1];
+  return frame[0];
+}
+
+// A page that faults when read, in no fiber's stack.
+volatile int* faulting_page() {
+  void* p = ::mmap(nullptr, 4096, PROT_NONE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+  if (p == MAP_FAILED) std::abort();
+  return static_cast<volatile int*>(p);
+}
+
+void say(const char* line) {
+  if (::write(STDERR_FILENO, line, std::strlen(line)) < 0) {}
+}
+
+void no_core() { ::prctl(PR_SET_DUMPABLE, 0, 0, 0, 0); }  // the children die; no core files
+
+// What a child wrote to stderr lacks `text` (and holds `marker`, so that it is the child's).
+class HoldsButLacks : public ::testing::MatcherInterface<const std::string&> {
+ public:
+  HoldsButLacks(std::string marker, std::string text) : marker_(std::move(marker)), text_(std::move(text)) {}
+  bool MatchAndExplain(const std::string& s, ::testing::MatchResultListener*) const override {
+    return s.find(marker_) != std::string::npos && s.find(text_) == std::string::npos;
+  }
+  void DescribeTo(std::ostream* os) const override { *os << "holds '" << marker_ << "' and lacks '" << text_ << "'"; }
+
+ private:
+  std::string marker_, text_;
+};
+::testing::Matcher<const std::string&> holds_but_lacks(const char* marker, const char* text) {
+  return ::testing::MakeMatcher(new HoldsButLacks{marker, text});
+}
+
+// How the process dies of a SIGSEGV left to the default: killed by the signal; under
+// AddressSanitizer its handler (the previous one) reports and exits 1.
+#ifdef NXTLOOP_TEST_ASAN
+const auto kDiesOfTheFault = ::testing::ExitedWithCode(1);
+#else
+const auto kDiesOfTheFault = ::testing::KilledBySignal(SIGSEGV);
+#endif
+
+// A loop whose one fiber recurses without end.
+void overflow(const std::string& loop_name, std::size_t stack_bytes, std::string_view fiber_name) {
+  no_core();
+  FiberLoop loop{loop_name, stack_bytes};
+  loop.run(
+      [] {
+        volatile int depth = 0;
+        recurse_forever(&depth);
+      },
+      fiber_name);
+}
+
+TEST(FiberLoopDeathTest, AFiberThatRecursesWithoutEndKillsTheProcessWithALineThatSaysSo) {
+  GTEST_FLAG_SET(death_test_style, "threadsafe");
+  EXPECT_EXIT(overflow("deep-loop", kDefaultFiberStackBytes, "student-7"), kDiesOfTheFault,
+              "nxtloop: fiber 'student-7' overflowed its [0-9]+ KiB stack \\(fault at 0x[0-9a-f]+\\): the process stops");
+  // Unnamed: the loop's name and the fiber's number; the size is the one in use.
+  EXPECT_DEATH(overflow("deep-loop", 64 * 1024, {}),
+               "fiber 'deep-loop#1' overflowed its " + std::to_string(64 * kStackScale) + " KiB stack");
+}
+
+TEST(FiberLoopDeathTest, AFaultOutsideAnyFibersGuardGetsTheDefaultHandling) {
+  GTEST_FLAG_SET(death_test_style, "threadsafe");
+  // On the thread that made the loop (its handler is installed by then).
+  EXPECT_EXIT(
+      {
+        no_core();
+        FiberLoop loop;
+        volatile int* page = faulting_page();
+        say("faulting now\n");
+        (void)*page;
+      },
+      kDiesOfTheFault, holds_but_lacks("faulting now", "overflowed its"));
+  // On a fiber, at an address that is not its guard.
+  EXPECT_EXIT(
+      {
+        no_core();
+        FiberLoop loop;
+        volatile int* page = faulting_page();
+        loop.run([page] {
+          say("faulting now\n");
+          (void)*page;
+        });
+      },
+      kDiesOfTheFault, holds_but_lacks("faulting now", "overflowed its"));
+}
+
+// A handler installed before the first loop gets every fault with its own siginfo: one
+// elsewhere at once, a fiber's overflow after the line.
+volatile void* g_expected_addr = nullptr;
+void previous_handler(int, siginfo_t* info, void*) {
+  const bool same = g_expected_addr == nullptr || info->si_addr == g_expected_addr;
+  const char* line = same ? "previous handler: the fault, with its address\n" : "previous handler: another address\n";
+  say(line);
+  ::_exit(3);
+}
+void install_previous_handler() {
+  struct sigaction sa {};
+  sa.sa_sigaction = previous_handler;
+  sa.sa_flags = SA_SIGINFO | SA_ONSTACK;  // on the alternate stack: the overflow's stack is gone
+  sigemptyset(&sa.sa_mask);
+  ::sigaction(SIGSEGV, &sa, nullptr);
+}
+
+TEST(FiberLoopDeathTest, AHandlerInstalledBeforeTheLoopStillGetsTheFaults) {
+  GTEST_FLAG_SET(death_test_style, "threadsafe");
+  EXPECT_EXIT(
+      {
+        no_core();
+        install_previous_handler();
+        FiberLoop loop;
+        volatile int* page = faulting_page();
+        g_expected_addr = page;
+        loop.run([page] { (void)*page; });
+      },
+      ::testing::ExitedWithCode(3), "previous handler: the fault, with its address");
+  EXPECT_EXIT(
+      {
+        install_previous_handler();
+        overflow("deep-loop", kDefaultFiberStackBytes, "student-8");
+      },
+      ::testing::ExitedWithCode(3), "fiber 'student-8' overflowed its .*previous handler: the fault");
 }
 
 }  // namespace
