@@ -337,7 +337,7 @@ void ClassroomRobot::run() {
         report = run_experiment(experiment, clock, **writer, stop_run_, on_ready, runtime_ ? &runtime_->grid : nullptr);
       };
       if (runtime_ && connection->link().waits_cooperatively()) {
-        loop_->run(run);
+        loop_->run(run, s.name);  // an overflow of its stack then names the robot
       } else {
         run();
       }

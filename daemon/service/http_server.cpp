@@ -330,6 +330,10 @@ struct Connection {
   bool tls_read_wants_write = false, tls_write_wants_read = false, tls_failed = false;
   bool peer_closed = false;  // the client half-closed after its request: answer it, then close
   bool trusted = false;      // a request of it showed a valid token (HttpHooks::authorised)
+  // What is known of the request being read, so that each read looks at its new bytes only
+  // (a head sent a byte at a time would otherwise be parsed again at every byte): the bytes
+  // already searched for the head's end, and once the head is read, the request's length.
+  std::size_t scanned = 0, need = 0;
   Clock::time_point accepted{}, request_began{}, last_progress{};
   std::unique_ptr<EventStream> stream;
   std::uint32_t interest = 0;
@@ -344,6 +348,16 @@ struct Job {
   std::string ip;
   int port;
 };
+
+// Whether a request's head may end in `in` at or after `from` - 2: an empty line (CRLF CRLF,
+// or a bare LF's, which request_extent refuses).
+bool head_may_end(std::string_view in, std::size_t from) {
+  for (std::size_t i = in.find('\n', from >= 2 ? from - 2 : 0); i != std::string_view::npos; i = in.find('\n', i + 1)) {
+    if (i + 1 < in.size() && in[i + 1] == '\n') return true;
+    if (i + 2 < in.size() && in[i + 1] == '\r' && in[i + 2] == '\n') return true;
+  }
+  return false;
+}
 
 // Range and If-Range renamed in a request's head (same length: the bytes after them stay
 // where they are), so that the router answers whole: cpp-httplib builds a multi-range
@@ -592,13 +606,22 @@ struct HttpServer::Impl {
         c.in.clear();
         return;
       }
-      if (start > 0) c.in.erase(0, start);
+      if (start > 0) c.in.erase(0, start), c.scanned = 0;
+      if (c.need > 0 && c.in.size() < c.need) return;
+      if (c.need == 0 && c.in.size() <= opt.max_head_bytes && !head_may_end(c.in, c.scanned)) {
+        c.scanned = c.in.size();
+        return;
+      }
       auto x = request_extent(c.in, opt.max_head_bytes, opt.max_body_bytes);
       if (x.error_status != 0) {
         return answer_and_close(c, x.error_status, json_error(x.error),
                                 x.error_status == 405 ? "Allow: GET, HEAD, POST\r\n" : "");
       }
-      if (!x.complete) return;
+      if (!x.complete) {
+        if (x.body_start > 0 && !x.chunked) c.need = x.length;  // a chunked body is looked at again
+        return;
+      }
+      c.scanned = c.need = 0;  // what follows this request is the next one's
       if (!c.trusted && hooks.authorised(x.head)) c.trusted = true;
       auto opening = hooks.open_stream ? hooks.open_stream(x.head) : StreamOpening{};
       if (opening.status != 0 && opening.status != 200) {
