@@ -411,20 +411,18 @@ TEST(HttpServer, RangeHeadersAreIgnoredAndAnswersAreWhole) {
 struct Hooked {
   explicit Hooked(HttpServerOptions o) {
     router.Get("/hello", [](const httplib::Request&, httplib::Response& res) { res.set_content("hi", "text/plain"); });
-    router.Get("/block", [this](const httplib::Request&, httplib::Response& res) {
-      std::unique_lock lock{mutex};
-      ++blocked;
-      cv.notify_all();
-      cv.wait(lock, [&] { return released; });
-      res.set_content("unblocked", "text/plain");
-    });
-    router.Get("/slow", [this](const httplib::Request&, httplib::Response& res) {
-      std::unique_lock lock{mutex};
-      ++blocked;
-      cv.notify_all();
-      cv.wait(lock, [&] { return released; });
-      res.set_content("slow", "text/plain");
-    });
+    // A handler that holds its worker until release(), then answers `text`.
+    const auto held = [this](std::string text) {
+      return [this, text](const httplib::Request&, httplib::Response& res) {
+        std::unique_lock lock{mutex};
+        ++blocked;
+        cv.notify_all();
+        cv.wait(lock, [&] { return released; });
+        res.set_content(text, "text/plain");
+      };
+    };
+    router.Get("/block", held("unblocked"));
+    router.Get("/slow", held("slow"));
     HttpHooks h;
     h.authorised = [](const RequestHead& head) { return head.header("authorization") == "Bearer t"; };
     h.control = [this](const RequestHead& head, std::string_view body, Respond respond) {
