@@ -6,7 +6,9 @@
 #include "tests/support/classroom_fixture.hpp"
 
 #include <gtest/gtest.h>
+#include <sys/resource.h>
 
+#include <algorithm>
 #include <atomic>
 #include <filesystem>
 #include <fstream>
@@ -160,10 +162,16 @@ TEST(HostileClient, StaticFilesAreWholeAndOnlyTheDashboards) {
 // A client holds at most 32; past that, its oldest connection without a token goes for
 // the new one, so a stop from that same address gets through too.
 TEST(HostileClient, IdleConnectionsDoNotKeepOutAStop) {
+  // 1 100 connections, as the attack held: past the server's 1 024.
+  rlimit files{};
+  ::getrlimit(RLIMIT_NOFILE, &files);
+  files.rlim_cur = std::max<rlim_t>(files.rlim_cur, std::min<rlim_t>(files.rlim_max, 4096));
+  ::setrlimit(RLIMIT_NOFILE, &files);
+  if (files.rlim_cur < 2400) GTEST_SKIP() << "this test needs 2 400 descriptors, the hard limit is " << files.rlim_max;
   Classroom c{"", kToken};
   std::vector<std::unique_ptr<testing::RawClient>> idle;
-  for (int i = 0; i < 200; ++i) idle.push_back(std::make_unique<testing::RawClient>(c.port));
-  ASSERT_TRUE(c.eventually([&] { return c.api->counters().evicted.load() >= 150; }));
+  for (int i = 0; i < 1100; ++i) idle.push_back(std::make_unique<testing::RawClient>(c.port));
+  ASSERT_TRUE(c.eventually([&] { return c.api->counters().evicted.load() >= 1000; }));
   EXPECT_LE(c.api->counters().connections.load(), 33u);
   EXPECT_EQ(teachers_stop(c.port, "r1"), 200);
   EXPECT_EQ(teachers_stop(c.port, "r1", "127.0.0.1"), 200);  // the attacker's own address
