@@ -17,6 +17,24 @@ def rss_mb(pid):
     return 0.0
 
 
+def hwm_mb(pid):
+    """The process's peak RSS (VmHWM) since it started or since reset_hwm."""
+    for line in open(f"/proc/{pid}/status"):
+        if line.startswith("VmHWM:"):
+            return int(line.split()[1]) / 1024
+    return 0.0
+
+
+def reset_hwm(pid):
+    """Resets VmHWM to the current RSS (writes 5 to /proc/PID/clear_refs); False if not allowed."""
+    try:
+        with open(f"/proc/{pid}/clear_refs", "w") as f:
+            f.write("5")
+        return True
+    except OSError:
+        return False
+
+
 def switches(pid):
     """Voluntary and involuntary context switches of every thread."""
     v = iv = 0
