@@ -21,8 +21,8 @@ struct ServerSettings {
   std::string log_dir = "runs";
   std::string helper_file;  // the brick helper's .rxe; empty: the one built with nxtloop
   std::size_t max_streams = 256;  // open telemetry streams; the next gets 503
-  // Connections from one address (a classroom behind one NAT address: raise it); past it the
-  // address's oldest connection that has shown no token is closed for the new one.
+  // Connections from one address that have not shown the token (those that have are not
+  // counted); past it the address's oldest such connection is closed for the new one.
   std::size_t max_connections_per_client = 32;
   std::string tls_cert_file, tls_key_file;  // HTTPS when both are given (PEM)
   // How the robots' loops run: "fibers" (default: every robot whose link allows it on one

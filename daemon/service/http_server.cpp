@@ -396,7 +396,12 @@ struct HttpServer::Impl {
   int listen_fd = -1, epoll_fd = -1, wake_fd = -1;
   SSL_CTX* tls = nullptr;
   std::unordered_map<int, std::unique_ptr<Connection>> conns;
-  std::unordered_map<std::string, std::size_t> per_client;  // open connections of each address
+  // Each address's open connections that have not shown a valid token (one that has is a
+  // teacher's or a dashboard's: its address may hold any number, up to max_connections).
+  std::unordered_map<std::string, std::size_t> per_client;
+  void forget_untrusted(const Connection& c) {
+    if (auto it = per_client.find(c.ip); it != per_client.end() && --it->second == 0) per_client.erase(it);
+  }
   std::uint64_t next_id = 1;
   std::atomic<bool> stopping{false};
 
@@ -524,7 +529,7 @@ struct HttpServer::Impl {
   void drop(Connection& c, bool count = true) {
     if (c.counted_stream) self.counters_.streams.fetch_sub(1, std::memory_order_relaxed);
     if (count) self.counters_.connections.fetch_sub(1, std::memory_order_relaxed);
-    if (auto it = per_client.find(c.ip); it != per_client.end() && --it->second == 0) per_client.erase(it);
+    if (!c.trusted) forget_untrusted(c);
     c.stream.reset();
     if (c.ssl) {
       // One close_notify, not waited for, and only on a session that is up and sound.
@@ -622,7 +627,10 @@ struct HttpServer::Impl {
         return;
       }
       c.scanned = c.need = 0;  // what follows this request is the next one's
-      if (!c.trusted && hooks.authorised(x.head)) c.trusted = true;
+      if (!c.trusted && hooks.authorised(x.head)) {
+        c.trusted = true;
+        forget_untrusted(c);
+      }
       auto opening = hooks.open_stream ? hooks.open_stream(x.head) : StreamOpening{};
       if (opening.status != 0 && opening.status != 200) {
         c.out += loop_response(opening.status, opening.error_body);
@@ -761,7 +769,7 @@ struct HttpServer::Impl {
       c->ip = std::move(ip);
       c->port = port;
       c->trusted = !hooks.authorised;  // a server that knows no token trusts every connection
-      ++per_client[c->ip];
+      if (!c->trusted) ++per_client[c->ip];
       c->accepted = c->last_progress = c->request_began = Clock::now();
       if (tls) {
         c->ssl = SSL_new(tls);

@@ -14,11 +14,12 @@
 //     of queries (GET); requests the slow hook names (a controller's upload, whose check can
 //     take up to its budget) go to a worker of their own (slow_workers), at most
 //     max_slow_queue waiting, then 503;
-//   - a client cannot take every connection: at most max_connections_per_client from one
-//     address, and a connection that has not yet shown a valid token (HttpHooks::authorised)
-//     has untrusted_timeout_s to send each request whole and to stay idle; when either limit
-//     is reached, the oldest such connection (of that address, or of any) is closed to make
-//     room for the new one, so an authenticated request always finds a connection;
+//   - a client cannot take every connection: a connection that has not yet shown a valid
+//     token (HttpHooks::authorised) is untrusted, one address holds at most
+//     max_connections_per_client of those, and each has untrusted_timeout_s to send each
+//     request whole and to stay idle; when either limit is reached, the oldest untrusted
+//     connection (of that address, or of any) is closed to make room for the new one, so an
+//     authenticated request always finds a connection;
 //   - what reaches the router is bounded and plain: header names are tokens, no control
 //     character in a header value or the path, Range and If-Range are ignored (renamed before
 //     the router sees them: whole answers only, never a multi-range one).
@@ -45,7 +46,7 @@ struct HttpServerOptions {
   int workers = 4;
   std::size_t max_streams = 256;
   std::size_t max_connections = 1024;     // past it the oldest untrusted one is closed, or the new one gets 503
-  std::size_t max_connections_per_client = 32;  // from one address, the same way
+  std::size_t max_connections_per_client = 32;  // untrusted ones from one address, the same way
   double untrusted_timeout_s = 2.0;       // before a valid token: each request whole, and idle, within this
   int slow_workers = 1;                   // for the requests the slow hook names
   std::size_t max_slow_queue = 8;         // slow requests waiting for it, past which 503

@@ -504,9 +504,10 @@ TEST(HttpServer, TheOldestUntrustedConnectionMakesRoomForANewOne) {
   trusted.send(kControl);
   ASSERT_EQ(trusted.read_until("\"body\"").find("HTTP/1.1 200"), 0u) << trusted.got;
   std::vector<std::unique_ptr<RawClient>> idle;  // the attacker, on the same address
-  for (int i = 0; i < 3; ++i) idle.push_back(std::make_unique<RawClient>(s.port));
-  ASSERT_TRUE(Served::eventually([&] { return s.server->counters().connections.load() == 4; }));
-  // A fifth from 127.0.0.1: the oldest idle one goes, not the trusted one.
+  for (int i = 0; i < 4; ++i) idle.push_back(std::make_unique<RawClient>(s.port));
+  ASSERT_TRUE(Served::eventually([&] { return s.server->counters().connections.load() == 5; }));
+  // A fifth untrusted one from 127.0.0.1: the oldest idle one goes, not the trusted one
+  // (which does not count against its address's limit).
   RawClient fifth{s.port};
   ASSERT_TRUE(idle.front()->wait_closed());
   fifth.send(kControl);
@@ -516,13 +517,30 @@ TEST(HttpServer, TheOldestUntrustedConnectionMakesRoomForANewOne) {
   EXPECT_EQ(trusted.read_until("\"body\"").find("HTTP/1.1 200"), 0u) << trusted.got;
   // Other addresses up to the server's limit, then one more: an untrusted one makes room.
   std::vector<std::unique_ptr<RawClient>> others;
-  for (int i = 0; i < 4; ++i) others.push_back(std::make_unique<RawClient>(s.port, i < 2 ? "127.0.0.5" : "127.0.0.6"));
+  for (int i = 0; i < 3; ++i) others.push_back(std::make_unique<RawClient>(s.port, i < 2 ? "127.0.0.5" : "127.0.0.6"));
   ASSERT_TRUE(Served::eventually([&] { return s.server->counters().connections.load() == 8; }));
   RawClient teacher{s.port, "127.0.0.2"};
   teacher.send(kControl);
   EXPECT_EQ(teacher.read_until("\"body\"").find("HTTP/1.1 200"), 0u) << teacher.got;
   EXPECT_GE(s.server->counters().evicted.load(), 2u);
   EXPECT_EQ(s.server->counters().refused_connections.load(), 0u);
+}
+
+// A teacher's tabs, or a room behind one NAT address: connections that showed the token do
+// not count against their address's limit.
+TEST(HttpServer, TrustedConnectionsOfOneAddressAreNotLimitedByIt) {
+  HttpServerOptions o;
+  o.max_connections_per_client = 2;
+  o.untrusted_timeout_s = 60;
+  Hooked s{o};
+  std::vector<std::unique_ptr<RawClient>> tabs;
+  for (int i = 0; i < 6; ++i) {
+    tabs.push_back(std::make_unique<RawClient>(s.port));
+    tabs.back()->send(kControl);
+    EXPECT_EQ(tabs.back()->read_until("\"body\"").find("HTTP/1.1 200"), 0u) << i << ": " << tabs.back()->got;
+  }
+  EXPECT_EQ(s.server->counters().evicted.load(), 0u);
+  EXPECT_EQ(s.server->counters().connections.load(), 6u);
 }
 
 // Issue 24, item 4's slow variant (a byte every 4 s held 1 024 connections): before a valid
