@@ -32,7 +32,8 @@ Measured: each teacher request's status and latency (stops on r1 and on r2); nxt
 every 0.2 s and its peak (VmHWM, reset at each item); whether it is alive after each item (a
 crash: the process exited; it is then started again, as it is when it no longer answers, or
 its RSS stays over the limit); after the last item, the time from SIGTERM to its exit (30 s,
-then SIGKILL); from the emulators' logs, every SETOUTPUTSTATE's power (a signed byte: any
+then SIGKILL), the SIGTERM sent during a last storm (the spread flood, Range requests,
+uploads and surfaces drawn, 1.5 s in); from the emulators' logs, every SETOUTPUTSTATE's power (a signed byte: any
 outside [-100, 100] is reported, with the distribution) and each brick's last motor command.
 
 --check exits 1 unless (issue 24, done when): during the no-token items (3, 4, 4s, 4g) every
@@ -685,6 +686,12 @@ class Campaign:
             time.sleep(0.1)
         return False
 
+    def daemon_connections(self):
+        try:
+            return open_sockets(self.daemon.pid)
+        except OSError:
+            return None
+
     def healthy(self):
         for _ in range(2):
             status, _, _ = call(self.port, "GET", "/api/robots", timeout=3)
@@ -1033,6 +1040,41 @@ def item_centroid(camp, seconds, rec):
         t.join(seconds + 5)
     rec["notes"].append(f"{len(centroid_fll())} bytes of FLL, 4 uploads in parallel, repeated: {dict(results)}, "
                         f"longest {max(lat, default=0) / 1000:.1f} s")
+
+
+def surfaces(camp, seconds, rec):
+    """Asks for each robot's controller surface (drawn by a Python process, on the upload's
+    worker) again and again: a worker busy for a second or more at a time."""
+    stop_at = now() + seconds
+    while now() < stop_at:
+        for robot in ("r1", "r2", "r3", "r4"):
+            status, _, _ = call(camp.port, "GET", f"/api/robots/{robot}/surface.png", None, source="127.0.0.1",
+                                timeout=3)
+            if not isinstance(status, int):
+                time.sleep(0.1)  # the daemon is gone
+
+
+def quietly(fn, camp, seconds, rec):
+    """An attack whose daemon goes away under it (the final SIGTERM): its errors are expected."""
+    try:
+        fn(camp, seconds, rec)
+    except Exception:
+        pass
+
+
+def open_sockets(pid):
+    """How many sockets a process holds (its /proc/PID/fd links to socket:[...])."""
+    n = 0
+    for fd in os.listdir(f"/proc/{pid}/fd"):
+        try:
+            n += os.readlink(f"/proc/{pid}/fd/{fd}").startswith("socket:")
+        except OSError:
+            pass
+    return n
+
+
+def d_alive(camp):
+    return camp.daemon.poll() is None
 
 
 def item_gains(camp, seconds, rec):
@@ -1434,8 +1476,20 @@ def main():
         for it in items:
             camp.run_item(it)
 
-        # SIGTERM: how long, and were the motors stopped?
+        # SIGTERM during the attacks (issue 24: "SIGTERM during the campaign"): a connection
+        # flood over 51 addresses, Range requests, uploads, and surfaces drawn (a Python
+        # process each, on the upload's worker) are under way when it comes.
         camp.paused.set()
+        storm, storm_notes = [], []
+        if d_alive(camp):
+            for fn in (item_spread, item_ranges, item_centroid, surfaces):
+                r = {"notes": storm_notes}
+                th = threading.Thread(target=quietly, args=(fn, camp, 6.0, r), daemon=True)
+                th.start()
+                storm.append(th)
+            time.sleep(1.5)
+        storm_open = camp.daemon_connections() if d_alive(camp) else None
+        # SIGTERM: how long, and were the motors stopped?
         time.sleep(0.3)
         d = camp.daemon
         final_rss = rss_mb(d.pid) if d.poll() is None else float("nan")
@@ -1450,6 +1504,8 @@ def main():
             code = d.wait(10)
             term_s = None
         camp.done.set()
+        for th in storm:
+            th.join(12)
         time.sleep(0.3)  # the bricks' last telegrams logged
         for _, p, _, _ in camp.emus:
             Procs.stop(p)
@@ -1604,6 +1660,8 @@ def main():
           + "; ".join(w for _, w in camp.events if w.startswith("restarted")))
     for what, running in crash_motors:
         print(f"  motors left running when {what}: {running or 'none'}")
+    print(f"  SIGTERM sent 1.5 s into a storm of {len(storm)} attacks, the daemon holding {storm_open} connections; "
+          f"the attacks said: {'; '.join(storm_notes) or 'nothing'}")
     print(f"  SIGTERM: {'exited in %.2f s' % term_s if term_s is not None else 'not within 30 s: SIGKILL'}, status {code}, "
           f"RSS before {final_rss:.0f} MB; each brick's last motor command: {end_motors}")
     total = sum(powers.values())
