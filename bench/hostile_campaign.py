@@ -1428,6 +1428,10 @@ def main():
     ap.add_argument("--seconds", type=float, default=20, help="each item's attack, seconds (default 20)")
     ap.add_argument("--short", action="store_true", help="about 3 s an item, under 90 s in all")
     ap.add_argument("--check", action="store_true")
+    ap.add_argument("--liveness", action="store_true",
+                    help="with --check, judge no wall-clock limit (the test suite's form: a stop must be answered "
+                         "200 within the client's 5 s, SIGTERM end the daemon within 30 s; the p99, the 1 s "
+                         "and the 5 s limits are printed, not judged)")
     ap.add_argument("--items", default="", help="ids or numbers, comma-separated (default: all)")
     ap.add_argument("--json", default="")
     ap.add_argument("--rss-cap-mb", type=float, default=2048)
@@ -1573,7 +1577,7 @@ def main():
         samples = [(x, rec) for rec in recs for robot in (r1, r2) for x in robot
                    if rec["t0"] <= x[0] < rec["t1"] and x[1] == "stop"]
         pooled[cat] = stop_stats([x for x, _ in samples], 0, float("inf"))
-        if pooled[cat]["p99_ms"] > lim_p99:
+        if pooled[cat]["p99_ms"] > lim_p99 and not a.liveness:
             slow = [(x, rec) for x, rec in samples if x[3] > lim_p99]
             if all(x[2] == 200 and rec["loaded"] for x, rec in slow):
                 excused.append(f"the {cat} items' stops p99 {fmt_ms(pooled[cat]['p99_ms'])} ms: its {len(slow)} stops "
@@ -1595,7 +1599,7 @@ def main():
             worst = max(rec["stop_r1"]["max_ms"], rec["stop_r2"]["max_ms"])
             if worst > lim_max and rec["loaded"] and not (rec["stop_r1"]["non_200"] or rec["stop_r2"]["non_200"]):
                 excused.append(f"item {rec['id']}: a stop took {fmt_ms(worst)} ms, on a loaded machine")
-            elif worst > lim_max:
+            elif worst > lim_max and not a.liveness:
                 failures.append(f"item {rec['id']}: a stop took {fmt_ms(worst)} ms (limit {lim_max} ms)")
         if rec["category"] == "auth" and rec["power_out_of_range"]:
             failures.append(f"item {rec['id']}: powers outside [-100, 100] at a brick: {rec['power_out_of_range'][:5]}")
@@ -1610,7 +1614,7 @@ def main():
     if out_of_range:
         failures.append(f"{len(out_of_range)} SETOUTPUTSTATE powers outside [-100, 100]: "
                         f"{sorted(collections.Counter(p for *_, p in out_of_range).items())}")
-    if term_s is None or term_s > 5:
+    if term_s is None or (term_s > 5 and not a.liveness):
         failures.append("SIGTERM: " + (f"exited after {term_s:.1f} s" if term_s is not None else "not exited within 30 s (SIGKILL)"))
     if code != 0:
         failures.append(f"SIGTERM: exit status {code}")

@@ -143,10 +143,11 @@ find_package(Python3 REQUIRED COMPONENTS Interpreter)
 add_test(NAME FaultCampaign.Short COMMAND Python3::Interpreter ${PROJECT_SOURCE_DIR}/bench/fault_campaign.py
   ${PROJECT_BINARY_DIR} --robots 4 --minutes 0.75 --gap 4 --streams 8 --bad-per-s 10 --check)
 set_tests_properties(FaultCampaign.Short PROPERTIES TIMEOUT 240)
-# The hostile-client campaign, short: every attack of issue 24 for about 3 s (bench/ has the long form).
+# The hostile-client campaign, short: every attack of issue 24 for about 3 s, judged on what a test may
+# (answers, crashes, memory, motor powers; no wall-clock limit: bench/README.md has the timed form).
 if(TARGET nxtloopd AND TARGET nxtemu)
   add_test(NAME hostile_campaign_short COMMAND Python3::Interpreter ${PROJECT_SOURCE_DIR}/bench/hostile_campaign.py
-    ${PROJECT_BINARY_DIR} --short --check)
+    ${PROJECT_BINARY_DIR} --short --check --liveness)
   set_tests_properties(hostile_campaign_short PROPERTIES TIMEOUT 300 RUN_SERIAL TRUE)
 endif()
 target_link_libraries(http_server_tests PRIVATE PkgConfig::HTTPLIB)

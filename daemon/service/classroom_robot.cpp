@@ -358,6 +358,13 @@ void ClassroomRobot::run() {
         } else if (report.ok) {
           state_ = RobotState::Finished;
           want_run_ = false;
+        } else if (report.refused_outputs > 0 && report.motors_stopped) {
+          // The controller commanded what is not a motor power: running it again would do it
+          // again. Faulted until someone changes the controller or the gains and starts it.
+          last_error_ = report.failure;
+          ++metrics_.faulted_runs;
+          state_ = RobotState::Faulted;
+          want_run_ = false;
         } else {
           last_error_ = report.failure;
           ++metrics_.link_errors;
@@ -373,6 +380,10 @@ void ClassroomRobot::run() {
       (*writer)->finish();
       metrics_.csv_rows_lost += (*writer)->csv_counters().rows_lost;
       if (report.signal != 0 || report.ok) continue;
+      if (report.refused_outputs > 0 && report.motors_stopped) {
+        log->warn("{}: {}", s.name, report.failure);
+        continue;  // not tried again (above)
+      }
       log->warn("{}: {}", s.name, report.failure);
       std::unique_lock lock{mutex_};
       if (link_lost) {

@@ -442,10 +442,7 @@ HttpApi::HttpApi(const ServerSettings& settings, std::vector<std::unique_ptr<Cla
   });
 }
 
-HttpApi::~HttpApi() {
-  stop();
-  life_.reset();
-}
+HttpApi::~HttpApi() { stop(); }
 
 bool HttpApi::handle_control(const RequestHead& head, std::string_view body, std::function<void(int, std::string)> respond) {
   static const std::regex control{R"(/api/robots/([^/]+)/(start|stop|setpoint|gains))"};
@@ -466,9 +463,8 @@ bool HttpApi::handle_control(const RequestHead& head, std::string_view body, std
       std::lock_guard lock{stops_mutex_};
       pending_stops_.push_back({r, respond, std::chrono::steady_clock::now() + kStopAnswerBound});
     }
-    r->stop_then([respond, life = std::weak_ptr<int>{life_}](ClassroomRobot::Stopped stopped) {
-      if (life.lock()) respond(200, stop_answer(stopped).dump() + "\n");
-    });
+    // `respond` may run after the server has gone (it then does nothing: HttpServer's poster).
+    r->stop_then([respond](ClassroomRobot::Stopped stopped) { respond(200, stop_answer(stopped).dump() + "\n"); });
     return true;
   }
   json parsed = json::object();

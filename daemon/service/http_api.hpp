@@ -76,7 +76,6 @@ class HttpApi {
   };
   std::mutex stops_mutex_;
   std::vector<PendingStop> pending_stops_;
-  std::shared_ptr<int> life_ = std::make_shared<int>(0);  // a stop's late answer checks it
   bool authorised(const std::string& authorization) const;
   ClassroomRobot* find(const std::string& name);
   ClassroomRobot* robot_or_404(const httplib::Request& req, httplib::Response& res);

@@ -97,10 +97,17 @@ RequestExtent fail(int status, std::string why) {
   return x;
 }
 
-// Where a chunked body ends (RFC 9112 7.1), from `at`: its length, 0 if incomplete, or an error.
-RequestExtent chunked_extent(std::string_view b, std::size_t at, std::size_t max_body, std::size_t max_trailers) {
+// At most this many chunks a body: the loop looks at a chunked body again as its lines come,
+// so a body of 1-byte chunks would cost it a pass over the head and every chunk at each.
+constexpr std::size_t kMostChunks = 64;
+
+// Where a chunked body ends (RFC 9112 7.1), from `at`: its length, 0 if incomplete, or an
+// error. Trailer fields are refused: the router would read them as headers (a Range among
+// them), and no client of this API sends any.
+RequestExtent chunked_extent(std::string_view b, std::size_t at, std::size_t max_body) {
   std::size_t body = 0;
-  for (;;) {
+  for (std::size_t chunks = 0;; ++chunks) {
+    if (chunks > kMostChunks) return fail(400, fmt::format("a chunked body of more than {} chunks", kMostChunks));
     const auto eol = b.find("\r\n", at);
     if (eol == std::string_view::npos) {
       if (b.size() - at > 64) return fail(400, "a chunk size line over 64 bytes");
@@ -118,20 +125,10 @@ RequestExtent chunked_extent(std::string_view b, std::size_t at, std::size_t max
     }
     at = eol + 2;
     if (size == 0) {
-      // Trailer fields, then an empty line; counted against the head's limit.
-      const std::size_t trailers_from = at;
-      for (;;) {
-        const auto end = b.find("\r\n", at);
-        if (end == std::string_view::npos || end - trailers_from > max_trailers) {
-          if ((end == std::string_view::npos ? b.size() : end) - trailers_from > max_trailers) {
-            return fail(431, "chunked trailers over the head's limit");
-          }
-          return {};
-        }
-        const bool empty = end == at;
-        at = end + 2;
-        if (empty) break;
-      }
+      // No trailer fields: the empty line at once.
+      if (b.size() < at + 2) return {};
+      if (b.substr(at, 2) != "\r\n") return fail(400, "trailer fields after a chunked body are not accepted");
+      at += 2;
       RequestExtent x;
       x.complete = true;
       x.length = at;
@@ -146,6 +143,25 @@ RequestExtent chunked_extent(std::string_view b, std::size_t at, std::size_t max
 }
 
 }  // namespace
+
+std::string chunked_body(std::string_view request, std::size_t body_start) {
+  std::string body;
+  std::size_t at = body_start;
+  for (;;) {
+    const auto eol = request.find("\r\n", at);
+    if (eol == std::string_view::npos) return body;
+    std::size_t size = 0;
+    auto line = trim(request.substr(at, eol - at));
+    for (char c : line) {
+      const int h = hex_value(c);
+      if (h < 0) break;  // ';' (an extension): request_extent checked the rest
+      size = size * 16 + static_cast<std::size_t>(h);
+    }
+    if (size == 0 || eol + 2 + size > request.size()) return body;
+    body.append(request.substr(eol + 2, size));
+    at = eol + 2 + size + 2;
+  }
+}
 
 RequestExtent request_extent(std::string_view b, std::size_t max_head, std::size_t max_body) {
   const auto crlf = b.find("\r\n\r\n");
@@ -225,7 +241,7 @@ RequestExtent request_extent(std::string_view b, std::size_t max_head, std::size
   if (!transfer_encoding.empty()) {
     if (lengths > 0) return fail(400, "both Content-Length and Transfer-Encoding");
     if (transfer_encoding != "chunked") return fail(400, "Transfer-Encoding other than chunked");
-    auto c = chunked_extent(b, body_start, max_body, max_head);
+    auto c = chunked_extent(b, body_start, max_body);
     c.head = std::move(x.head);
     c.body_start = body_start;
     c.chunked = true;
@@ -322,6 +338,7 @@ struct Connection {
   std::uint64_t id = 0;
   SSL* ssl = nullptr;
   std::string ip;
+  std::string client;  // what its address counts under (client_key)
   int port = 0;
   State state = State::Reading;
   std::string in, out;
@@ -334,6 +351,7 @@ struct Connection {
   // (a head sent a byte at a time would otherwise be parsed again at every byte): the bytes
   // already searched for the head's end, and once the head is read, the request's length.
   std::size_t scanned = 0, need = 0;
+  bool chunked_pending = false;  // the head is read, a chunked body is not whole yet
   Clock::time_point accepted{}, request_began{}, last_progress{};
   std::unique_ptr<EventStream> stream;
   std::uint32_t interest = 0;
@@ -349,6 +367,18 @@ struct Job {
   int port;
 };
 
+// What a connection's address counts under for max_connections_per_client: an IPv4 address
+// (or one mapped into IPv6) as it is, an IPv6 address by its /64 (one host holds a /64, and
+// would otherwise be any number of clients).
+std::string client_key(const sockaddr_storage& a, const std::string& ip) {
+  if (a.ss_family != AF_INET6) return ip;
+  const auto& v6 = reinterpret_cast<const sockaddr_in6&>(a).sin6_addr;
+  if (IN6_IS_ADDR_V4MAPPED(&v6)) return ip;
+  std::string key;
+  for (int i = 0; i < 8; ++i) key += fmt::format("{:02x}", v6.s6_addr[i]);
+  return key + "::/64";
+}
+
 // Whether a request's head may end in `in` at or after `from` - 2: an empty line (CRLF CRLF,
 // or a bare LF's, which request_extent refuses).
 bool head_may_end(std::string_view in, std::size_t from) {
@@ -363,9 +393,10 @@ bool head_may_end(std::string_view in, std::size_t from) {
 // where they are), so that the router answers whole: cpp-httplib builds a multi-range
 // answer in memory, range by range (2 500 ranges of a 345 KB file: 864 MB). RFC 9110 14.2
 // lets a server ignore Range.
-void ignore_ranges(std::string& request, std::size_t head_end) {
+void ignore_ranges(std::string& request, std::size_t body_start) {
   std::size_t at = request.find("\r\n");
-  while (at != std::string::npos && at < head_end) {
+  // Header lines start after the request line's CRLF and before the empty line's.
+  while (at != std::string::npos && at + 4 < body_start) {
     const std::size_t line = at + 2;
     for (std::string_view name : {"range:", "if-range:"}) {
       if (line + name.size() > request.size()) continue;
@@ -400,7 +431,7 @@ struct HttpServer::Impl {
   // teacher's or a dashboard's: its address may hold any number, up to max_connections).
   std::unordered_map<std::string, std::size_t> per_client;
   void forget_untrusted(const Connection& c) {
-    if (auto it = per_client.find(c.ip); it != per_client.end() && --it->second == 0) per_client.erase(it);
+    if (auto it = per_client.find(c.client); it != per_client.end() && --it->second == 0) per_client.erase(it);
   }
   std::uint64_t next_id = 1;
   std::atomic<bool> stopping{false};
@@ -416,9 +447,15 @@ struct HttpServer::Impl {
   std::vector<Done> done;
 
   Impl(HttpServer& s, HttpRouter& r, HttpServerOptions o, HttpHooks h)
-      : self(s), router(r), opt(std::move(o)), hooks(std::move(h)) {}
+      : self(s), router(r), opt(std::move(o)), hooks(std::move(h)) {
+    poster->impl = this;
+  }
 
   ~Impl() {
+    {
+      std::lock_guard lock{poster->mutex};
+      poster->impl = nullptr;
+    }
     {
       std::lock_guard lock{jobs_mutex};
       workers_quit = true;
@@ -477,6 +514,17 @@ struct HttpServer::Impl {
     }
     wake();
   }
+  // What a Respond holds: it may be called after the server is gone (a robot's run that ends
+  // after the service), and then does nothing.
+  struct Poster {
+    std::mutex mutex;
+    Impl* impl = nullptr;
+    void post(std::uint64_t id, int fd, std::string response, bool close) {
+      std::lock_guard lock{mutex};
+      if (impl != nullptr) impl->post(id, fd, std::move(response), close);
+    }
+  };
+  std::shared_ptr<Poster> poster = std::make_shared<Poster>();
 
   // ---- socket I/O, plain or TLS: >0 bytes, 0 the peer closed, -1 would block, -2 failed.
   ssize_t io_read(Connection& c, char* buf, std::size_t n) {
@@ -613,7 +661,13 @@ struct HttpServer::Impl {
       }
       if (start > 0) c.in.erase(0, start), c.scanned = 0;
       if (c.need > 0 && c.in.size() < c.need) return;
-      if (c.need == 0 && c.in.size() <= opt.max_head_bytes && !head_may_end(c.in, c.scanned)) {
+      if (c.chunked_pending) {
+        // A chunk's line can end only with a new LF: until one comes, nothing to look at.
+        if (c.in.find('\n', c.scanned) == std::string::npos) {
+          c.scanned = c.in.size();
+          return;
+        }
+      } else if (c.need == 0 && c.in.size() <= opt.max_head_bytes && !head_may_end(c.in, c.scanned)) {
         c.scanned = c.in.size();
         return;
       }
@@ -623,11 +677,14 @@ struct HttpServer::Impl {
                                 x.error_status == 405 ? "Allow: GET, HEAD, POST\r\n" : "");
       }
       if (!x.complete) {
-        if (x.body_start > 0 && !x.chunked) c.need = x.length;  // a chunked body is looked at again
+        if (x.body_start > 0 && !x.chunked) c.need = x.length;
+        if (x.chunked) c.chunked_pending = true, c.scanned = c.in.size();
         return;
       }
       c.scanned = c.need = 0;  // what follows this request is the next one's
-      if (!c.trusted && hooks.authorised(x.head)) {
+      c.chunked_pending = false;
+      const bool authorised = c.trusted ? !hooks.authorised || hooks.authorised(x.head) : hooks.authorised(x.head);
+      if (!c.trusted && authorised) {
         c.trusted = true;
         forget_untrusted(c);
       }
@@ -663,16 +720,20 @@ struct HttpServer::Impl {
       const bool is_control = x.head.method == "POST";
       (is_control ? self.counters_.control_requests : self.counters_.query_requests)
           .fetch_add(1, std::memory_order_relaxed);
-      if (is_control && !x.chunked && hooks.control) {
-        // Answered without a worker: the hook answers now or later, from any thread.
+      if (is_control && hooks.control) {
+        // Answered without a worker: the hook answers now or later, from any thread (through
+        // the poster, which outlives the server if it must).
         const auto id = c.id;
         const int fd = c.fd;
         const bool close = wants_close(x.head);
-        const std::string_view body = std::string_view{c.in}.substr(x.body_start, x.length - x.body_start);
+        std::string dechunked;
+        if (x.chunked) dechunked = chunked_body(c.in, x.body_start);
+        const std::string_view body =
+            x.chunked ? std::string_view{dechunked} : std::string_view{c.in}.substr(x.body_start, x.length - x.body_start);
         auto answered = std::make_shared<std::atomic<bool>>(false);
-        Respond respond = [this, id, fd, close, answered](int status, std::string json_body) {
+        Respond respond = [poster = poster, id, fd, close, answered](int status, std::string json_body) {
           if (answered->exchange(true)) return;
-          post(id, fd, control_response(status, json_body, close), close);
+          poster->post(id, fd, control_response(status, json_body, close), close);
         };
         if (hooks.control(x.head, body, std::move(respond))) {
           self.counters_.loop_answered.fetch_add(1, std::memory_order_relaxed);
@@ -687,6 +748,10 @@ struct HttpServer::Impl {
       c.in.erase(0, x.length);
       c.request_began = Clock::now();
       const bool is_slow = hooks.slow && hooks.slow(x.head);
+      if (is_slow && !authorised) {
+        // Refused here: a client without the token must not take the slow lane's places.
+        return answer_and_close(c, 401, json_error("this server needs \"Authorization: Bearer <token>\""));
+      }
       {
         std::lock_guard lock{jobs_mutex};
         if (is_slow && slow.size() >= opt.max_slow_queue) {
@@ -750,9 +815,11 @@ struct HttpServer::Impl {
       // Room for the new connection: past a limit, the oldest connection that has not shown
       // a token (of this address at its own limit, of any address at the server's) is closed;
       // with none to close, the new one is refused.
-      const bool client_full = per_client.count(ip) != 0 && per_client[ip] >= opt.max_connections_per_client;
+      const std::string client = client_key(addr, ip);
+      const auto counted = per_client.find(client);
+      const bool client_full = counted != per_client.end() && counted->second >= opt.max_connections_per_client;
       const bool server_full = conns.size() >= opt.max_connections;
-      if ((client_full || server_full) && !evict_oldest_untrusted(client_full ? &ip : nullptr)) {
+      if ((client_full || server_full) && !evict_oldest_untrusted(client_full ? &client : nullptr)) {
         self.counters_.refused_connections.fetch_add(1, std::memory_order_relaxed);
         const auto r = loop_response(
             503, json_error(client_full ? "too many connections from this address" : "too many connections"),
@@ -767,9 +834,10 @@ struct HttpServer::Impl {
       c->fd = fd;
       c->id = next_id++;
       c->ip = std::move(ip);
+      c->client = client;
       c->port = port;
-      c->trusted = !hooks.authorised;  // a server that knows no token trusts every connection
-      if (!c->trusted) ++per_client[c->ip];
+      c->trusted = !hooks.authorised;  // no authorised hook (a bare server, the tests): every connection is trusted
+      if (!c->trusted) ++per_client[c->client];
       c->accepted = c->last_progress = c->request_began = Clock::now();
       if (tls) {
         c->ssl = SSL_new(tls);
@@ -788,11 +856,11 @@ struct HttpServer::Impl {
   }
 
   // Closes the oldest connection that has not shown a valid token and holds no worker (of
-  // address `ip`, or of any when null); false if there is none.
-  bool evict_oldest_untrusted(const std::string* ip) {
+  // client `client`, or of any when null); false if there is none.
+  bool evict_oldest_untrusted(const std::string* client) {
     Connection* oldest = nullptr;
     for (auto& [fd, c] : conns) {
-      if (c->trusted || c->state == State::Working || (ip != nullptr && c->ip != *ip)) continue;
+      if (c->trusted || c->state == State::Working || (client != nullptr && c->client != *client)) continue;
       if (oldest == nullptr || c->id < oldest->id) oldest = c.get();
     }
     if (oldest == nullptr) return false;

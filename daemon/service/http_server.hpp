@@ -17,9 +17,11 @@
 //   - a client cannot take every connection: a connection that has not yet shown a valid
 //     token (HttpHooks::authorised) is untrusted, one address holds at most
 //     max_connections_per_client of those, and each has untrusted_timeout_s to send each
-//     request whole and to stay idle; when either limit is reached, the oldest untrusted
-//     connection (of that address, or of any) is closed to make room for the new one, so an
-//     authenticated request always finds a connection;
+//     request whole and to stay idle (an IPv6 address counts by its /64); when either limit
+//     is reached, the oldest untrusted connection (of that address, or of any) is closed to
+//     make room for the new one, so a new connection finds room unless every one has shown
+//     the token or holds a worker; a request for the slow lane without the token is refused
+//     by the loop (401), so it takes none of that lane's places;
 //   - what reaches the router is bounded and plain: header names are tokens, no control
 //     character in a header value or the path, Range and If-Range are ignored (renamed before
 //     the router sees them: whole answers only, never a multi-range one).
@@ -167,5 +169,8 @@ struct RequestExtent {
   RequestHead head;
 };
 RequestExtent request_extent(std::string_view bytes, std::size_t max_head, std::size_t max_body);
+
+// A whole chunked request's body, its chunks joined (request_extent has checked its framing).
+std::string chunked_body(std::string_view request, std::size_t body_start);
 
 }  // namespace nxtloop::daemon

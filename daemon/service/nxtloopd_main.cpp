@@ -130,8 +130,12 @@ int main(int argc, char** argv) {
   bool done = false;
   std::thread waiter{[&] {
     int sig = 0;
-    sigwait(&signals, &sig);
-    if (sig == SIGUSR2) return;  // main's own: it stopped for another reason
+    for (;;) {
+      sigwait(&signals, &sig);
+      if (sig != SIGUSR2) break;
+      std::lock_guard lock{exit_mutex};
+      if (done) return;  // main's own: it stopped for another reason (another's SIGUSR2 is ignored)
+    }
     fmt::print(stderr, "nxtloopd: {}: stopping every robot\n", sig == SIGINT ? "SIGINT" : "SIGTERM");
     api.stop();
     std::unique_lock lock{exit_mutex};
@@ -153,6 +157,7 @@ int main(int argc, char** argv) {
     std::this_thread::sleep_for(std::chrono::milliseconds{150});  // the robots' last states published
     bridge->stop();                                                // then "offline"
   }
+  const bool idle = api.quiesce(std::chrono::milliseconds{500});
   {
     std::lock_guard lock{exit_mutex};
     done = true;
@@ -162,7 +167,7 @@ int main(int argc, char** argv) {
     pthread_kill(waiter.native_handle(), SIGUSR2);  // if the server stopped for another reason
     waiter.join();
   }
-  if (!api.quiesce(std::chrono::milliseconds{500})) {
+  if (!idle) {
     // A worker still runs a request (a surface's drawing, a check to its budget): its answer
     // would go nowhere, and the robots are stopped and their CSVs flushed.
     fmt::print(stderr, "nxtloopd: a request was still being served: not waited for\n");

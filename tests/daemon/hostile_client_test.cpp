@@ -17,7 +17,9 @@
 #include <thread>
 #include <vector>
 
+#include "daemon/loop/controller_choice.hpp"
 #include "daemon/service/bounded_json.hpp"
+#include "daemon/service/classroom_config.hpp"
 #include "daemon/service/http_api.hpp"
 #include "daemon/service/http_server.hpp"
 #include "tests/support/raw_http_client.hpp"
@@ -82,8 +84,9 @@ TEST(HostileClient, AControllerPastTheFilesLimitsIsRefusedAndTheRobotRunsOn) {
 
 // Item 5: four uploads of an 805-byte Mamdani FLL with `defuzzifier: Centroid 100000000`
 // held every request worker for 35 minutes (every stop timed out). The resolution's limit
-// refuses it before any evaluation, and a stop on another robot answers meanwhile.
-TEST(HostileClient, AHugeDefuzzifierResolutionIsRefusedAndStopsGetThrough) {
+// refuses it before any evaluation. (That a stop never waits for a busy worker is
+// HttpServer.ControlRequestsAreAnsweredWithNoWorker's, with a worker held for good.)
+TEST(HostileClient, AHugeDefuzzifierResolutionIsRefusedBeforeAnyEvaluation) {
   Classroom c{"", kToken};
   ASSERT_TRUE(c.eventually([&] { return c.get("/api/robots/r1")["state"] == "running"; }));
   const std::string mamdani =
@@ -207,6 +210,40 @@ TEST(HostileClient, DeeplyNestedJsonIsRefusedBeforeItIsParsed) {
   EXPECT_FALSE(echoable_id(json(std::string(65, 'a'))));
   EXPECT_FALSE(echoable_id(json::array({1})));
   EXPECT_FALSE(echoable_id(json::object()));
+}
+
+
+// Item 6, behind the checks' back: a robot whose controller commands what is not a motor
+// power is faulted with its motors braked, says why, and is not started again by itself
+// (the same controller would command the same).
+TEST(HostileClient, ARobotWhoseCommandIsNotAMotorPowerStaysFaulted) {
+  const std::string log_dir = "/tmp/nxtloop-refused-" + std::to_string(::getpid());
+  auto cfg = parse_classroom_config("[server]\nlog_dir = \"" + log_dir +
+                                        "\"\n[[robot]]\nname = \"n1\"\nexperiment = \"orientation\"\ntarget_deg = 90\n",
+                                    "t.toml");
+  ASSERT_TRUE(cfg) << cfg.error();
+  auto settings = cfg->robots[0];
+  settings.config.controller.kind = ControllerKind::Pid;
+  settings.config.controller.spec = "pid";
+  settings.config.controller.pid = std::array<double, 3>{1e308, 1e308, 1e308};
+  RobotRuntime runtime;
+  ClassroomRobot robot{settings, log_dir, &runtime};
+  robot.start_thread();
+  const auto end = std::chrono::steady_clock::now() + 20s;
+  while (robot.snapshot().state != RobotState::Faulted && std::chrono::steady_clock::now() < end) {
+    std::this_thread::sleep_for(10ms);
+  }
+  const auto snap = robot.snapshot();
+  ASSERT_EQ(snap.state, RobotState::Faulted);
+  EXPECT_NE(snap.last_error.find("not a motor power"), std::string::npos) << snap.last_error;
+  EXPECT_TRUE(snap.motors_stopped);
+  // A retry would come 0.5 s after the fault: none comes.
+  std::this_thread::sleep_for(1500ms);
+  EXPECT_EQ(robot.snapshot().state, RobotState::Faulted);
+  EXPECT_EQ(robot.metrics().faulted_runs.load(), 1u);
+  EXPECT_EQ(robot.metrics().refused_outputs.load(), 1u);
+  robot.shut_down();
+  std::filesystem::remove_all(log_dir);
 }
 
 }  // namespace

@@ -336,7 +336,10 @@ TEST(HttpServer, ServesHttpsWithTheConfiguredCertificate) {
       return events.find("data: ") == std::string::npos;
     });
     EXPECT_NE(events.find("data: "), std::string::npos);
-    // Issue 24, item 7: a client's renegotiation (TLS 1.2) is refused.
+    // Issue 24, item 7: a client's renegotiation (TLS 1.2) is refused. OpenSSL 3.0 refuses it
+    // by default already (SSL_OP_ALLOW_CLIENT_RENEGOTIATION is off), so this passed before
+    // the server set SSL_OP_NO_RENEGOTIATION too; it keeps the refusal whatever the library's
+    // defaults or its configuration file say.
     SSL_CTX* ctx = SSL_CTX_new(TLS_client_method());
     SSL_CTX_set_max_proto_version(ctx, TLS1_2_VERSION);
     RawClient raw{s.port};
@@ -541,6 +544,89 @@ TEST(HttpServer, TrustedConnectionsOfOneAddressAreNotLimitedByIt) {
   }
   EXPECT_EQ(s.server->counters().evicted.load(), 0u);
   EXPECT_EQ(s.server->counters().connections.load(), 6u);
+}
+
+// A chunked control request is answered by the loop too (its body joined from its chunks);
+// a body of more than 64 chunks, or with trailer fields (which the router would read as
+// headers), is refused.
+TEST(HttpServer, ChunkedControlRequestsAreAnsweredByTheLoopWithinBounds) {
+  HttpServerOptions o;
+  o.workers = 1;
+  Hooked s{o};
+  RawClient holder{s.port};
+  holder.send("GET /block HTTP/1.1\r\nHost: x\r\nAuthorization: Bearer t\r\n\r\n");
+  ASSERT_TRUE(s.wait_blocked(1));  // the only worker is held
+  RawClient chunked{s.port};
+  chunked.send("POST /control HTTP/1.1\r\nHost: x\r\nAuthorization: Bearer t\r\nTransfer-Encoding: chunked\r\n\r\n"
+               "2\r\nst\r\n 2;ext=1\r\nop\r\n0\r\n\r\n");
+  EXPECT_NE(chunked.read_until("\"body\":\"stop\"").find("\"body\":\"stop\""), std::string::npos) << chunked.got;
+  std::string many;
+  for (int i = 0; i < 65; ++i) many += "1\r\na\r\n";
+  RawClient flood{s.port};
+  flood.send("POST /control HTTP/1.1\r\nHost: x\r\nAuthorization: Bearer t\r\nTransfer-Encoding: chunked\r\n\r\n" + many +
+             "0\r\n\r\n");
+  ASSERT_TRUE(flood.wait_closed());
+  EXPECT_EQ(flood.got.find("HTTP/1.1 400"), 0u) << flood.got;
+  RawClient trailers{s.port};
+  trailers.send("POST /control HTTP/1.1\r\nHost: x\r\nAuthorization: Bearer t\r\nTransfer-Encoding: chunked\r\n\r\n"
+                "1\r\na\r\n0\r\nRange: bytes=0-,0-\r\n\r\n");
+  ASSERT_TRUE(trailers.wait_closed());
+  EXPECT_EQ(trailers.got.find("HTTP/1.1 400"), 0u) << trailers.got;
+  s.release();
+}
+
+// A request for the slow lane without the token is refused by the loop: it takes none of
+// the lane's places (its queue stays free for a teacher's upload). A body that begins like a
+// Range header is left as it is.
+TEST(HttpServer, TheSlowLaneTakesOnlyRequestsWithTheToken) {
+  HttpServerOptions o;
+  o.max_slow_queue = 1;
+  Hooked s{o};
+  s.router.Post("/echo", [](const httplib::Request& req, httplib::Response& res) { res.set_content(req.body, "text/plain"); });
+  std::vector<std::unique_ptr<RawClient>> strangers;
+  for (int i = 0; i < 4; ++i) {
+    strangers.push_back(std::make_unique<RawClient>(s.port));
+    strangers.back()->send("GET /slow HTTP/1.1\r\nHost: x\r\n\r\n");
+    ASSERT_TRUE(strangers.back()->wait_closed());
+    EXPECT_EQ(strangers.back()->got.find("HTTP/1.1 401"), 0u) << strangers.back()->got;
+  }
+  EXPECT_EQ(s.server->counters().refused_slow.load(), 0u);
+  RawClient teacher{s.port};
+  teacher.send("GET /slow HTTP/1.1\r\nHost: x\r\nAuthorization: Bearer t\r\n\r\n");
+  ASSERT_TRUE(s.wait_blocked(1));
+  s.release();
+  EXPECT_NE(teacher.read_until("slow").find("HTTP/1.1 200"), std::string::npos) << teacher.got;
+  RawClient echo{s.port};
+  echo.send("POST /echo HTTP/1.1\r\nHost: x\r\nAuthorization: Bearer t\r\nContent-Length: 17\r\n\r\nrange: bytes=0-1\n");
+  EXPECT_NE(echo.read_until("bytes=0-1").find("\r\n\r\nrange: bytes=0-1\n"), std::string::npos) << echo.got;
+}
+
+// A control hook's answer may come after the server is gone (a robot's run that ends after
+// the service): it does nothing then.
+TEST(HttpServer, AnAnswerAfterTheServerIsGoneDoesNothing) {
+  std::mutex mutex;
+  Respond kept;
+  std::atomic<bool> taken{false};
+  {
+    HttpRouter router;
+    HttpHooks h;
+    h.control = [&](const RequestHead&, std::string_view, Respond respond) {
+      std::lock_guard lock{mutex};
+      kept = std::move(respond);
+      taken = true;
+      return true;
+    };
+    HttpServer server{router, HttpServerOptions{}, std::move(h)};
+    auto bound = server.bind("127.0.0.1", 0);
+    ASSERT_TRUE(bound);
+    std::thread loop{[&] { server.serve(); }};
+    RawClient c{*bound};
+    c.send("POST /x HTTP/1.1\r\nHost: x\r\nContent-Length: 0\r\n\r\n");
+    ASSERT_TRUE(Served::eventually([&] { return taken.load(); }));
+    server.stop();
+    loop.join();
+  }
+  kept(200, "{}\n");  // with the server destroyed
 }
 
 // Issue 24, item 4's slow variant (a byte every 4 s held 1 024 connections): before a valid

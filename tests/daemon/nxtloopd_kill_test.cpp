@@ -95,5 +95,33 @@ TEST(NxtloopdKill, SigkillLeavesWholeRowsInEveryCsv) {
   std::filesystem::remove_all(dir);
 }
 
+
+// Issue 24: SIGTERM stops every robot and ends the daemon whatever it is doing; a SIGUSR2
+// from outside (nxtloopd's signal thread uses one of its own at exit) changes nothing.
+TEST(NxtloopdSignals, AStraySigusr2IsIgnoredAndSigtermStillEndsTheDaemon) {
+  const auto dir = std::filesystem::temp_directory_path() / ("nxtloop-signals-" + std::to_string(::getpid()));
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir / "runs");
+  const auto config = dir / "class.toml";
+  std::ofstream{config} << "[server]\nlisten = \"127.0.0.1:0\"\nlog_dir = \"" << (dir / "runs").string()
+                        << "\"\n[[robot]]\nname = \"s1\"\nexperiment = \"orientation\"\ntarget_deg = 270\n";
+  ChildProcess daemon{{NXTLOOPD_BIN, "--config", config.string(), "--log-level", "warn"}};
+  auto ready = daemon.read_line(20s);
+  ASSERT_TRUE(ready.has_value());
+  const auto port = std::stoi(ready->substr(ready->rfind(':') + 1));
+  ASSERT_EQ(::kill(daemon.pid(), SIGUSR2), 0);
+  httplib::Client client{"127.0.0.1", port};
+  bool answering = false;
+  for (int i = 0; i < 100 && !answering; ++i) {
+    std::this_thread::sleep_for(20ms);
+    auto res = client.Get("/api/robots");
+    answering = res && res->status == 200;
+  }
+  EXPECT_TRUE(answering) << "SIGUSR2 ended the daemon";
+  ASSERT_EQ(::kill(daemon.pid(), SIGTERM), 0);
+  EXPECT_EQ(daemon.wait(30s), 0) << "SIGTERM did not end the daemon cleanly";
+  std::filesystem::remove_all(dir);
+}
+
 }  // namespace
 }  // namespace nxtloop::daemon
