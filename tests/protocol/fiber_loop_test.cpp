@@ -8,6 +8,7 @@
 // the process with one line that says so (death tests), while any other fault goes on to the
 // handling that was there before.
 #include <gtest/gtest.h>
+#include <sys/wait.h>
 #include <signal.h>
 #include <sys/mman.h>
 #include <sys/prctl.h>
@@ -372,9 +373,12 @@ class HoldsButLacks : public ::testing::MatcherInterface<const std::string&> {
 }
 
 // How the process dies of a SIGSEGV left to the default: killed by the signal; under
-// AddressSanitizer its handler (the previous one) reports and exits 1.
+// AddressSanitizer its handler (the previous one) reports and exits 1, or aborts (SIGABRT)
+// when ASAN_OPTIONS has abort_on_error=1, as scripts/test sets it.
 #ifdef NXTLOOP_TEST_ASAN
-const auto kDiesOfTheFault = ::testing::ExitedWithCode(1);
+const auto kDiesOfTheFault = [](int status) {
+  return (WIFEXITED(status) && WEXITSTATUS(status) == 1) || (WIFSIGNALED(status) && WTERMSIG(status) == SIGABRT);
+};
 #else
 const auto kDiesOfTheFault = ::testing::KilledBySignal(SIGSEGV);
 #endif
