@@ -78,7 +78,7 @@ import tempfile
 import threading
 import time
 
-from proc_stats import cpu_seconds, hwm_mb, pct, reset_hwm, rss_mb
+from proc_stats import cpu_seconds, free_port, hwm_mb, pct, reset_hwm, rss_mb
 
 TOKEN = "hostile-campaign-token"
 TEACHER = "127.0.0.2"  # the legitimate client's address
@@ -148,14 +148,6 @@ def wait_for_line(path, pattern, proc, timeout):
             return None
         time.sleep(0.02)
     return None
-
-
-def free_port():
-    s = socket.socket()
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
 
 
 # ---------------------------------------------------------------- HTTP

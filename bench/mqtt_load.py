@@ -25,15 +25,7 @@ import threading
 import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from proc_stats import cpu_seconds, pct, rss_mb  # noqa: E402
-
-
-def free_port():
-    s = socket.socket()
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
+from proc_stats import cpu_seconds, free_port, pct, rss_mb  # noqa: E402
 
 
 def wait_port(port, seconds=10):

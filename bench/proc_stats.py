@@ -2,6 +2,7 @@
 """What the benchmark scripts read of a running process (/proc), and their percentile."""
 import glob
 import os
+import socket
 
 
 def cpu_seconds(pid):
@@ -56,3 +57,12 @@ def pct(values, p):
         return float("nan")
     v = sorted(values)
     return v[min(len(v) - 1, int(round(p / 100 * (len(v) - 1))))]
+
+
+def free_port():
+    """A TCP port free on loopback now (the daemon or broker given it binds it next)."""
+    s = socket.socket()
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    return port
