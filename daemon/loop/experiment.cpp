@@ -103,12 +103,20 @@ Result<void> Experiment::set_up() {
   constexpr int kAttempts = 3;
   for (int attempt = 1;; ++attempt) {
     auto r = try_set_up();
-    if (r || r.error().code != Errc::Timeout || attempt == kAttempts) return r;
+    if (r || r.error().code != Errc::Timeout || attempt == kAttempts || stop_asked()) return r;
     client_.abandon_pending();
   }
 }
 
+Result<void> Experiment::unless_stopped() const {
+  if (stop_asked()) return make_error(Errc::InvalidArgument, "a stop came during the set-up");
+  return {};
+}
+
 Result<void> Experiment::try_set_up() {
+  // A stop is looked at between the set-up's steps (a step is a round trip or two): a
+  // teacher's stop just after a start waits for one, not for the whole set-up.
+  if (auto s = unless_stopped(); !s) return s;
   if (auto k = client_.keep_alive(); !k) return k.error();
   // The battery, once a run, at set-up (one round trip, not on a cycle): GETBATTERYLEVEL,
   // millivolts from the UI module's map (c_cmd.c:697-706, firmware-audit.md row 50).
@@ -118,6 +126,7 @@ Result<void> Experiment::try_set_up() {
     client_.drain(Milliseconds{100});  // a late reply must not answer the next request
   }
   helper_active_ = false;
+  if (auto s = unless_stopped(); !s) return s;
   if (config_.mode != LinkMode::Direct) {
     const bool stream = client_.link().carries_program_frames();
     if (config_.mode == LinkMode::Auto && !stream) {
@@ -144,9 +153,12 @@ Result<void> Experiment::try_set_up() {
   }
   if (config_.uses_compass()) {
     compass_in_flight_ = false;
+    if (auto s = unless_stopped(); !s) return s;
     if (auto s = compass_.set_up(); !s) return s.error();
+    if (auto s = unless_stopped(); !s) return s;
     if (auto id = compass_.identify(); !id) return id.error();
   }
+  if (auto s = unless_stopped(); !s) return s;
   if (auto p = probe_link(); !p) return p.error();
   if (config_.uses_compass()) {
     // From now on a cycle reads the compass once: a reading not ready is used next cycle.
@@ -163,6 +175,7 @@ Result<void> Experiment::measure_round_trips(bool idle_round_trip) {
   LinkProbe p;
   double sum = 0.0;
   for (int i = 0; i < kRoundTrips; ++i) {
+    if (auto s = unless_stopped(); !s) return s;
     const auto t0 = clock_.now();
     if (auto k = client_.keep_alive(); !k) return k.error();
     const double ms = std::chrono::duration<double, std::milli>(clock_.now() - t0).count();

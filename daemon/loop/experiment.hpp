@@ -26,6 +26,7 @@
 
 #include <cstdint>
 #include <functional>
+#include <atomic>
 #include <optional>
 #include <utility>
 #include <string>
@@ -120,8 +121,10 @@ class Experiment {
   Experiment(protocol::BrickClient& client, protocol::Clock& clock, ExperimentConfig config);
 
   // Sets the compass up and identifies it (when the experiment uses it), checks the link,
-  // and starts the first compass transaction.
+  // and starts the first compass transaction. A stop asked meanwhile (set_stop_flag) ends it
+  // between two round trips, not after the whole sequence.
   Result<void> set_up();
+  void set_stop_flag(const std::atomic<int>* flag) noexcept { stop_flag_ = flag; }
   // One cycle; fills row (cycle, t_s and late_ms are the caller's).
   Result<void> cycle(std::uint64_t k, TelemetryRow& row);
   // The failsafe: every port to power 0 with brake, confirmed by a reply. With the helper,
@@ -201,6 +204,9 @@ class Experiment {
   protocol::Clock::time_point heading_at_{};  // and about when the brick took it
   std::uint64_t stale_samples_ = 0;
   std::uint64_t refused_outputs_ = 0;
+  const std::atomic<int>* stop_flag_ = nullptr;
+  bool stop_asked() const noexcept { return stop_flag_ != nullptr && stop_flag_->load() != 0; }
+  Result<void> unless_stopped() const;  // an error once a stop is asked
   std::pair<double, double> refused_powers_{0.0, 0.0};
   protocol::Clock::time_point origin_{};
   LinkProbe probe_;

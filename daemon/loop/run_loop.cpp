@@ -33,8 +33,14 @@ RunReport run_experiment(Experiment& experiment, Clock& clock, TelemetryWriter& 
                          DeadlineGrid* grid) {
   RunReport report;
   try {
+    experiment.set_stop_flag(&stop_signal);
     if (auto s = experiment.set_up(); !s) {
-      report.failure = fmt::format("set-up failed: {}", s.error().message());
+      // A stop that came during the set-up ends the run as a stop does, not as a failure.
+      if (const int sig = stop_signal.load(); sig != 0) {
+        report.signal = sig;
+      } else {
+        report.failure = fmt::format("set-up failed: {}", s.error().message());
+      }
     } else {
       // The rate is known now (the probe may have chosen it).
       const auto& cfg = experiment.config();

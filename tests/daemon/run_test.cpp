@@ -384,6 +384,24 @@ TEST(RunFailsafe, ACommandThatIsNotAMotorPowerEndsTheRunWithTheMotorsStopped) {
   }
 }
 
+// A stop that comes during the set-up (a teacher's stop just after a start) ends the run at
+// once, as a stop: the set-up's probe (seven round trips and the compass's set-up) is not
+// finished first. Counted in replies, not timed.
+TEST(RunFailsafe, AStopDuringTheSetUpEndsItBetweenTwoRoundTrips) {
+  Rig rig;
+  ExperimentConfig cfg;
+  cfg.max_cycles = 300;
+  std::atomic<int> stop{SIGINT};  // asked before the set-up's first round trip
+  const auto before = rig.client.replies_received();
+  const auto report = run_rig(rig, cfg, stop);
+  EXPECT_EQ(report.signal, SIGINT);
+  EXPECT_TRUE(report.failure.empty()) << report.failure;
+  EXPECT_EQ(report.cycles, 0u);
+  EXPECT_TRUE(report.motors_stopped);
+  EXPECT_LE(rig.client.replies_received() - before, 2u) << "the set-up ran on";
+  rig.expect_stopped();
+}
+
 TEST(MotorPower, DefinedForEveryInput) {
   EXPECT_EQ(control::to_motor_power(std::nan("")), 0);
   EXPECT_EQ(control::to_motor_power(INFINITY), 100);
