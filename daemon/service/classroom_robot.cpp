@@ -244,7 +244,11 @@ void ClassroomRobot::run() {
     while (!link_lost) {
       {
         std::unique_lock lock{mutex_};
-        if (state_ != RobotState::Finished && state_ != RobotState::Stopped && state_ != RobotState::Faulted) {
+        if (state_ == RobotState::Running && !want_run_) {
+          // Still running only after a run ended for new settings (SIGUSR1): a stop that came
+          // between that run and the next finds the motors stopped by the first one.
+          state_ = RobotState::Stopped;
+        } else if (state_ != RobotState::Finished && state_ != RobotState::Stopped && state_ != RobotState::Faulted) {
           state_ = RobotState::Ready;
         }
         changed_.notify_all();
