@@ -184,6 +184,7 @@ TEST(HostileClient, IdleConnectionsDoNotKeepOutAStop) {
 // ("start", with a token of its own).
 TEST(HostileClient, ANulInAHeaderIsRefusedNotSmuggled) {
   Classroom c{"", kToken};
+  ASSERT_TRUE(c.eventually([&] { return c.get("/api/robots/r2")["state"] == "ready"; }));  // connected, idle
   using namespace std::string_literals;
   const std::string hidden = "POST /api/robots/r2/start HTTP/1.1\r\nHost: x\r\nAuthorization: Bearer " + kToken +
                              "\r\nContent-Length: 0\r\n\r\n";
