@@ -45,12 +45,14 @@ void append_lateness_histogram(std::string& out, std::string_view name, std::str
   out += fmt::format("nxtloop_{}_count{} {}\n", name, braces(plain), cumulative);
 }
 
+// {"error": message}, with the invalid UTF-8 the message may quote (a parse error's token) replaced.
+std::string error_json(const std::string& message) {
+  return json{{"error", message}}.dump(-1, ' ', false, json::error_handler_t::replace) + "\n";
+}
+
 void error(httplib::Response& res, int status, const std::string& message) {
   res.status = status;
-  // The message may quote the request's bytes (a parse error's token): invalid UTF-8 replaced.
-  res.set_content(
-      json{{"error", message}}.dump(-1, ' ', false, json::error_handler_t::replace) + "\n",
-      "application/json");
+  res.set_content(error_json(message), "application/json");
 }
 
 void ok(httplib::Response& res, const json& body = {{"ok", true}}) {
@@ -63,11 +65,6 @@ Result<json, std::string> object_body(std::string_view text) {
   if (!body) return body.error();
   if (!body->is_object()) return std::string{"the body must be a JSON object"};
   return std::move(*body);
-}
-
-std::string error_json(const std::string& message) {
-  // The message may quote the request's bytes (a parse error's token): invalid UTF-8 replaced.
-  return json{{"error", message}}.dump(-1, ' ', false, json::error_handler_t::replace) + "\n";
 }
 
 // The dashboard's own files, read once at start (a few hundred KB): /static/ serves these
@@ -232,7 +229,7 @@ StreamOpening HttpApi::open_stream(const RequestHead& head) {
   if (head.method != "GET" || (!every_robot && !std::regex_match(head.path, m, stream_path))) return o;  // routed as usual
   if (!authorised(head.header("authorization"))) {
     o.status = 401;
-    o.error_body = json{{"error", "this server needs \"Authorization: Bearer <token>\""}}.dump() + "\n";
+    o.error_body = error_json(kNeedsToken);
     return o;
   }
   if (every_robot) {
@@ -246,8 +243,7 @@ StreamOpening HttpApi::open_stream(const RequestHead& head) {
   auto* r = find(m[1]);
   if (r == nullptr) {
     o.status = 404;
-    o.error_body = json{{"error", fmt::format("no robot named '{}'", std::string{m[1]})}}.dump(
-                       -1, ' ', false, json::error_handler_t::replace) + "\n";
+    o.error_body = error_json(fmt::format("no robot named '{}'", std::string{m[1]}));
     return o;
   }
   o.status = 200;
@@ -288,7 +284,7 @@ HttpApi::HttpApi(const ServerSettings& settings, std::vector<std::unique_ptr<Cla
     const bool page = req.path == "/" || req.path.rfind("/static/", 0) == 0 || req.path == "/api/config";
     if (settings_.token.empty() || page) return httplib::Server::HandlerResponse::Unhandled;
     if (!authorised(req.get_header_value("Authorization"))) {
-      error(res, 401, "this server needs \"Authorization: Bearer <token>\"");
+      error(res, 401, kNeedsToken);
       return httplib::Server::HandlerResponse::Handled;
     }
     return httplib::Server::HandlerResponse::Unhandled;
@@ -449,7 +445,7 @@ bool HttpApi::handle_control(const RequestHead& head, std::string_view body, std
   std::smatch m;
   if (head.method != "POST" || !std::regex_match(head.path, m, control)) return false;
   if (!authorised(head.header("authorization"))) {
-    respond(401, error_json("this server needs \"Authorization: Bearer <token>\""));
+    respond(401, error_json(kNeedsToken));
     return true;
   }
   auto* r = find(m[1]);

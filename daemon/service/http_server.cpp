@@ -750,7 +750,7 @@ struct HttpServer::Impl {
       const bool is_slow = hooks.slow && hooks.slow(x.head);
       if (is_slow && !authorised) {
         // Refused here: a client without the token must not take the slow lane's places.
-        return answer_and_close(c, 401, json_error("this server needs \"Authorization: Bearer <token>\""));
+        return answer_and_close(c, 401, json_error(kNeedsToken));
       }
       {
         std::lock_guard lock{jobs_mutex};

@@ -62,6 +62,9 @@ struct HttpServerOptions {
   std::string tls_cert_file, tls_key_file;  // both, or neither (plain HTTP)
 };
 
+// The refusal of a request without the token, whoever answers it (the loop or a route).
+inline constexpr const char* kNeedsToken = "this server needs \"Authorization: Bearer <token>\"";
+
 // A request's line and headers, as the loop read them (before any worker sees the request).
 struct RequestHead {
   std::string method, target, path;  // path: the target without its query, %XX decoded
