@@ -1,10 +1,11 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
 // What a law's command may be on its way to a motor: a power in [-100, 100] (the NXT's
 // SETOUTPUTSTATE power is a signed byte of -100..100, shared/docs/nxt-protocol.md; what the
-// firmware does with a byte outside it was not looked up, and this keeps any from being sent). A command that is not a number, or out of that range, is not a power: the
-// loop refuses it and stops the robot (daemon/loop/experiment.cpp) rather than guess one.
-// std::clamp lets NaN through, and std::lround of NaN or of 1e19 is undefined behaviour, so
-// the byte itself comes from to_motor_power, defined for every input.
+// firmware does with a byte outside it was not looked up: none is ever sent). A command
+// that is not a number, or out of that range, is not a power: the loop refuses it and stops
+// the robot (daemon/loop/experiment.cpp) rather than guess one. std::clamp lets NaN through,
+// and std::lround of NaN or of 1e19 is undefined behaviour, so the byte itself comes from
+// to_motor_power, defined for every input.
 #pragma once
 
 #include <cmath>
